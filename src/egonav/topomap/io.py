@@ -1,0 +1,324 @@
+"""On-disk map format (a folder) with atomic writes and validating loads.
+
+Layout of ``MAPDIR`` (format version 1)::
+
+    map.json          {"format": "egonav-topomap", "version": 1, "num_nodes", "num_views", "num_edges",
+                       "descriptors": null | {"file", "backend", "dim"}}
+    nodes.csv         node,x,y,yaw               (metres, radians, world frame)
+    views.csv         view,node,sequence,frame,timestamp_s,rgb,depth
+    edges.csv         a,b                        (undirected, a < b)
+    rgb/NNNNNN.png    8-bit RGB
+    depth/NNNNNN.png  16-bit depth in millimetres, 0 = invalid (present where recorded)
+    descriptors-*.npy float32 (num_views, dim), rows in view order
+
+A map is written into a sibling temporary folder and moved into place only when complete, so a crash
+mid-write leaves the previous map intact.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import tempfile
+import uuid
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from egonav.topomap.graph import DescriptorSet, MapView, TopoMap
+
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "MapFormatError",
+    "load_topomap",
+    "read_depth",
+    "read_rgb",
+    "save_descriptors",
+    "save_topomap",
+]
+
+FORMAT_NAME = "egonav-topomap"
+FORMAT_VERSION = 1
+DEPTH_PNG_SCALE = 1000.0  # millimetres per metre
+_MAX_DEPTH_PNG_M = 65.535
+
+
+class MapFormatError(ValueError):
+    """A map folder is missing, corrupt or inconsistent; the message names the file and the problem."""
+
+
+def read_rgb(path: Path) -> np.ndarray:
+    """An 8-bit RGB image file → H×W×3 uint8 (grey and RGBA are converted)."""
+    with Image.open(path) as img:
+        return np.asarray(img.convert("RGB"), dtype=np.uint8)
+
+
+def read_depth(path: Path) -> np.ndarray:
+    """A depth file → H×W float32 metres, NaN invalid.
+
+    ``.npy``: float metres (0, negative, inf → NaN). ``.png``/``.tif``: 16-bit millimetres (0 → NaN).
+    """
+    path = Path(path)
+    if path.suffix == ".npy":
+        depth = np.load(path, allow_pickle=False).astype(np.float32)
+    else:
+        with Image.open(path) as img:
+            raw = np.asarray(img)
+        if raw.dtype not in (np.uint16, np.int32, np.uint32) and img.mode not in ("I;16", "I"):
+            raise ValueError(f"{path}: depth images must be 16-bit millimetres, got mode {img.mode}")
+        depth = raw.astype(np.float32) / DEPTH_PNG_SCALE
+    if depth.ndim != 2:
+        raise ValueError(f"{path}: depth must be a single-channel H×W image, got shape {depth.shape}")
+    depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
+    return depth
+
+
+def _write_depth_png(path: Path, depth: np.ndarray) -> None:
+    mm = np.where(np.isfinite(depth), np.clip(depth, 0.0, _MAX_DEPTH_PNG_M) * DEPTH_PNG_SCALE, 0.0)
+    Image.fromarray(np.round(mm).astype(np.uint16)).save(path)
+
+
+def save_topomap(topomap: TopoMap, map_dir: str | os.PathLike) -> Path:
+    """Write ``topomap`` to ``map_dir`` atomically (replacing an existing map there)."""
+    target = Path(map_dir)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.writing-", dir=target.parent))
+    try:
+        _write_contents(topomap, staging)
+        _swap_into_place(staging, target)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    return target
+
+
+def _write_contents(topomap: TopoMap, folder: Path) -> None:
+    (folder / "rgb").mkdir()
+    (folder / "depth").mkdir()
+    with open(folder / "nodes.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["node", "x", "y", "yaw"])
+        for i, (x, y, yaw) in enumerate(topomap.poses):
+            w.writerow([i, repr(float(x)), repr(float(y)), repr(float(yaw))])
+    with open(folder / "edges.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["a", "b"])
+        w.writerows(topomap.edges.tolist())
+    with open(folder / "views.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["view", "node", "sequence", "frame", "timestamp_s", "rgb", "depth"])
+        for v, (view, node) in enumerate(zip(topomap.views, topomap.view_node)):
+            rgb_name = f"rgb/{v:06d}.png"
+            Image.fromarray(view.rgb).save(folder / rgb_name)
+            depth_name = ""
+            if view.depth is not None:
+                depth_name = f"depth/{v:06d}.png"
+                _write_depth_png(folder / depth_name, view.depth)
+            w.writerow([v, int(node), view.sequence, view.frame, repr(view.timestamp_s), rgb_name, depth_name])
+    descriptors = None
+    if topomap.descriptors is not None:
+        descriptors = _write_descriptor_file(folder, topomap.descriptors)
+    _write_json(folder / "map.json", _header(topomap, descriptors))
+
+
+def _header(topomap: TopoMap, descriptors: dict | None) -> dict:
+    return {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "num_nodes": topomap.num_nodes,
+        "num_views": len(topomap.views),
+        "num_edges": topomap.num_edges,
+        "descriptors": descriptors,
+    }
+
+
+def _write_descriptor_file(folder: Path, descriptors: DescriptorSet) -> dict:
+    name = f"descriptors-{uuid.uuid4().hex[:8]}.npy"
+    with open(folder / name, "wb") as f:
+        np.save(f, descriptors.vectors, allow_pickle=False)
+        f.flush()
+        os.fsync(f.fileno())
+    return {"file": name, "backend": descriptors.backend, "dim": descriptors.dim}
+
+
+def _write_json(path: Path, data: dict) -> None:
+    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
+    with open(tmp, "w") as f:
+        json.dump(data, f, indent=2)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _swap_into_place(staging: Path, target: Path) -> None:
+    if not target.exists():
+        os.replace(staging, target)
+        return
+    if not (target / "map.json").exists():
+        raise FileExistsError(f"{target} exists and is not an egonav map; refusing to replace it")
+    retired = target.with_name(f".{target.name}.old-{uuid.uuid4().hex[:8]}")
+    os.replace(target, retired)
+    os.replace(staging, target)
+    shutil.rmtree(retired, ignore_errors=True)
+
+
+def save_descriptors(map_dir: str | os.PathLike, descriptors: DescriptorSet) -> None:
+    """Store one descriptor per view in an existing map, atomically (the old descriptors stay until done)."""
+    folder = Path(map_dir)
+    header = _read_header(folder)
+    if descriptors.vectors.shape[0] != header["num_views"]:
+        raise ValueError(f"{descriptors.vectors.shape[0]} descriptors for a map of {header['num_views']} views")
+    old = header.get("descriptors")
+    header["descriptors"] = _write_descriptor_file(folder, descriptors)
+    _write_json(folder / "map.json", header)
+    if old and old.get("file") and old["file"] != header["descriptors"]["file"]:
+        (folder / old["file"]).unlink(missing_ok=True)
+
+
+def _read_header(folder: Path) -> dict:
+    if not folder.is_dir():
+        raise MapFormatError(f"{folder}: no such map folder")
+    path = folder / "map.json"
+    if not path.is_file():
+        raise MapFormatError(f"{path}: missing (not an egonav map folder, or a write was interrupted)")
+    try:
+        header = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise MapFormatError(f"{path}: corrupt JSON ({err})") from None
+    if not isinstance(header, dict) or header.get("format") != FORMAT_NAME:
+        raise MapFormatError(f"{path}: not an egonav map header (format field is not '{FORMAT_NAME}')")
+    if header.get("version") != FORMAT_VERSION:
+        raise MapFormatError(
+            f"{path}: unknown map format version {header.get('version')!r}; this egonav reads version {FORMAT_VERSION}"
+        )
+    for key in ("num_nodes", "num_views", "num_edges"):
+        if not isinstance(header.get(key), int) or header[key] < 0:
+            raise MapFormatError(f"{path}: field '{key}' must be a non-negative integer, got {header.get(key)!r}")
+    return header
+
+
+def _read_table(path: Path, columns: list[str], expected_rows: int) -> list[dict[str, str]]:
+    if not path.is_file():
+        raise MapFormatError(f"{path}: missing")
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        if reader.fieldnames != columns:
+            raise MapFormatError(f"{path}: header is {reader.fieldnames}, expected {columns}")
+        rows = list(reader)
+    if len(rows) != expected_rows:
+        raise MapFormatError(f"{path}: {len(rows)} rows, map.json says {expected_rows} (truncated or edited file?)")
+    for i, row in enumerate(rows):
+        if None in row or any(row[c] is None for c in columns):
+            raise MapFormatError(f"{path}: row {i + 2} has the wrong number of fields")
+    return rows
+
+
+def _parse(path: Path, row_number: int, column: str, text: str, kind: type) -> float | int:
+    try:
+        value = kind(text)
+    except ValueError:
+        raise MapFormatError(f"{path}: row {row_number}, column '{column}': {text!r} is not a valid {kind.__name__}") from None
+    if kind is float and not np.isfinite(value):
+        raise MapFormatError(f"{path}: row {row_number}, column '{column}': {text!r} is not finite")
+    return value
+
+
+def load_topomap(map_dir: str | os.PathLike) -> TopoMap:
+    """Read and validate a map folder.
+
+    Raises:
+        MapFormatError: naming the file and what is wrong (missing or corrupt files, unknown version,
+            row counts that disagree with map.json, dangling edges, images of the wrong shape, a
+            descriptor array of the wrong shape or dtype).
+    """
+    folder = Path(map_dir)
+    header = _read_header(folder)
+    n, nv, ne = header["num_nodes"], header["num_views"], header["num_edges"]
+    if n == 0:
+        raise MapFormatError(f"{folder / 'map.json'}: the map has no nodes")
+
+    nodes_path = folder / "nodes.csv"
+    poses = np.empty((n, 3))
+    for i, row in enumerate(_read_table(nodes_path, ["node", "x", "y", "yaw"], n)):
+        if _parse(nodes_path, i + 2, "node", row["node"], int) != i:
+            raise MapFormatError(f"{nodes_path}: row {i + 2} has node {row['node']}, expected {i} (nodes must be 0..N-1 in order)")
+        poses[i] = [_parse(nodes_path, i + 2, c, row[c], float) for c in ("x", "y", "yaw")]
+
+    edges_path = folder / "edges.csv"
+    edges = np.empty((ne, 2), dtype=np.int64)
+    for i, row in enumerate(_read_table(edges_path, ["a", "b"], ne)):
+        a, b = (_parse(edges_path, i + 2, c, row[c], int) for c in ("a", "b"))
+        if not (0 <= a < n and 0 <= b < n):
+            raise MapFormatError(f"{edges_path}: row {i + 2}: edge ({a}, {b}) refers to a node outside 0..{n - 1}")
+        if a == b:
+            raise MapFormatError(f"{edges_path}: row {i + 2}: edge joins node {a} to itself")
+        edges[i] = (a, b)
+
+    views_path = folder / "views.csv"
+    columns = ["view", "node", "sequence", "frame", "timestamp_s", "rgb", "depth"]
+    views: list[MapView] = []
+    view_node = np.empty(nv, dtype=np.int64)
+    image_shape: tuple[int, ...] | None = None
+    for i, row in enumerate(_read_table(views_path, columns, nv)):
+        r = i + 2
+        if _parse(views_path, r, "view", row["view"], int) != i:
+            raise MapFormatError(f"{views_path}: row {r} has view {row['view']}, expected {i}")
+        node = _parse(views_path, r, "node", row["node"], int)
+        if not 0 <= node < n:
+            raise MapFormatError(f"{views_path}: row {r}: view {i} belongs to node {node}, outside 0..{n - 1}")
+        rgb = _load_image(folder, row["rgb"], read_rgb, f"view {i} rgb")
+        if image_shape is None:
+            image_shape = rgb.shape
+        elif rgb.shape != image_shape:
+            raise MapFormatError(f"{folder / row['rgb']}: image is {rgb.shape}, earlier views are {image_shape}")
+        depth = _load_image(folder, row["depth"], read_depth, f"view {i} depth") if row["depth"] else None
+        if depth is not None and depth.shape != rgb.shape[:2]:
+            raise MapFormatError(f"{folder / row['depth']}: depth is {depth.shape}, its rgb image is {rgb.shape[:2]}")
+        views.append(MapView(rgb, depth, _parse(views_path, r, "sequence", row["sequence"], int),
+                             _parse(views_path, r, "frame", row["frame"], int),
+                             _parse(views_path, r, "timestamp_s", row["timestamp_s"], float)))
+        view_node[i] = node
+    orphans = np.flatnonzero(np.bincount(view_node, minlength=n) == 0)
+    if len(orphans):
+        raise MapFormatError(f"{views_path}: nodes without any view: {orphans[:10].tolist()}")
+
+    descriptors = _load_descriptors(folder, header.get("descriptors"), nv)
+    return TopoMap(poses, tuple(views), view_node, edges, descriptors)
+
+
+def _load_image(folder: Path, name: str, reader, what: str) -> np.ndarray:
+    path = folder / name
+    if not path.is_file():
+        raise MapFormatError(f"{path}: missing ({what})")
+    try:
+        return reader(path)
+    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as err:
+        raise MapFormatError(f"{path}: cannot be decoded ({what}): {err}") from None
+
+
+def _load_descriptors(folder: Path, meta: dict | None, num_views: int) -> DescriptorSet | None:
+    if meta is None:
+        return None
+    json_path = folder / "map.json"
+    if not isinstance(meta, dict) or not {"file", "backend", "dim"} <= set(meta):
+        raise MapFormatError(f"{json_path}: 'descriptors' must have fields file, backend and dim")
+    path = folder / str(meta["file"])
+    if not path.is_file():
+        raise MapFormatError(f"{path}: missing (descriptor array named in map.json)")
+    try:
+        vectors = np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as err:
+        raise MapFormatError(f"{path}: corrupt descriptor array ({err})") from None
+    if vectors.shape != (num_views, meta["dim"]):
+        raise MapFormatError(
+            f"{path}: descriptor array has shape {vectors.shape}, expected ({num_views}, {meta['dim']})"
+        )
+    if vectors.dtype != np.float32:
+        raise MapFormatError(f"{path}: descriptor array has dtype {vectors.dtype}, expected float32")
+    if not np.isfinite(vectors).all():
+        raise MapFormatError(f"{path}: descriptor array contains NaN or infinite values")
+    return DescriptorSet(str(meta["backend"]), vectors)

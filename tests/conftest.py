@@ -1,0 +1,26 @@
+import numpy as np
+import pytest
+
+from egonav.topomap import build_topomap, read_recording
+from egonav.topomap.synthetic import polyline_poses, write_recording
+
+# A 4 m × 2 m rectangular loop driven once (closing on itself), and a second drive straight across
+# its middle from (2, 0) to (2, 2): both ends of the crossing coincide with nodes of the loop.
+LOOP = [(0.0, 0.0), (4.0, 0.0), (4.0, 2.0), (0.0, 2.0), (0.0, 0.0)]
+CROSSING = [(2.0, 0.0), (2.0, 2.0)]
+
+
+@pytest.fixture
+def loop_recording(tmp_path):
+    """(images_dir, poses_csv, depth_dir) of the loop + crossing recording, frames every 5 cm."""
+    return write_recording(tmp_path / "rec", [polyline_poses(LOOP, 0.05), polyline_poses(CROSSING, 0.05)])
+
+
+@pytest.fixture
+def loop_map(loop_recording):
+    return build_topomap(read_recording(*loop_recording))
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(0)

@@ -1,0 +1,122 @@
+import dataclasses
+
+import pytest
+import yaml
+
+from egonav.config import (
+    PRESETS,
+    AgentConfig,
+    StageNotImplementedError,
+    dump_config,
+    load_config,
+    missing_stages,
+    preset,
+    require_implemented,
+)
+from egonav.params import ConfigError, config_to_mapping
+from egonav.refinement import RefinementConfig
+
+
+def test_table_iii_defaults():
+    c = AgentConfig()
+    r = c.refinement
+    assert (r.d_safe_m, r.d_prior_m, r.lambda_safe, r.lambda_coher, r.lambda_prior) == (0.8, 1.6, 0.5, 1.5, 1.0)
+    assert (r.steepness_k, r.consistency_gamma, r.candidate_spacing_m) == (3.0, 0.2, 0.25)
+    assert c.localization.j_max == 4
+    assert c.topomap.node_spacing_m == 0.25
+
+
+def test_every_field_documents_its_source():
+    config = AgentConfig()
+    for section in dataclasses.fields(config):
+        for f in dataclasses.fields(getattr(config, section.name)):
+            assert f.metadata.get("doc") and f.metadata.get("source"), f"{section.name}.{f.name}"
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_yaml_round_trip_of_every_preset(name, tmp_path):
+    config = preset(name)
+    path = tmp_path / "c.yaml"
+    path.write_text(dump_config(config))
+    assert load_config(path) == config
+    assert yaml.safe_load(dump_config(config)) == config_to_mapping(config)
+
+
+def test_presets_follow_the_design_table():
+    gnm, placenav, pf = preset("gnm"), preset("placenav"), preset("placenav-falco")
+    assert gnm.localization.retrieval == "sequential" and gnm.planner.kind == "direct"
+    assert placenav.localization.retrieval == "window" and not placenav.refinement.enabled
+    assert pf.planner.kind == "falco" and not pf.modulation.enabled and not pf.refinement.enabled
+    assert preset("egonav-refine").refinement.enabled and not preset("egonav-refine").modulation.enabled
+    adaptive = preset("egonav-adaptive")
+    assert adaptive.modulation.enabled and not adaptive.localization.recovery
+    full = preset("egonav")
+    assert full.localization.filtering and full.localization.recovery and full.modulation.enabled
+    assert not preset("egonav-no-safe").refinement.use_safe
+    assert not preset("egonav-no-coher").refinement.use_coher
+    assert not preset("egonav-no-prior").refinement.use_prior
+
+
+def test_unknown_key_names_key_and_allowed_keys():
+    with pytest.raises(ConfigError, match=r"refinement\.d_saf'.*allowed keys: .*d_safe_m"):
+        load_config({"refinement": {"d_saf": 1.0}})
+
+
+def test_unknown_section_is_an_error():
+    with pytest.raises(ConfigError, match="'refinment': unknown key"):
+        load_config({"refinment": {}})
+
+
+def test_wrong_type_names_key():
+    with pytest.raises(ConfigError, match=r"'refinement\.use_safe': expected true or false"):
+        load_config({"refinement": {"use_safe": "yes"}})
+    with pytest.raises(ConfigError, match=r"'localization\.j_max': expected an integer"):
+        load_config({"localization": {"j_max": 4.5}})
+
+
+def test_out_of_range_names_allowed_values():
+    with pytest.raises(ConfigError, match=r"'refinement\.consistency_gamma': got 1\.5; allowed: a float in \[0\.0, 1\.0\]"):
+        load_config({"refinement": {"consistency_gamma": 1.5}})
+    with pytest.raises(ConfigError, match=r"'planner\.kind'.*allowed: one of 'falco', 'direct'"):
+        load_config({"planner": {"kind": "teb"}})
+
+
+def test_direct_construction_validates_too():
+    with pytest.raises(ConfigError, match="d_safe_m"):
+        RefinementConfig(d_safe_m=-1.0)
+
+
+def test_window_must_reach_past_j_max():
+    with pytest.raises(ConfigError, match=r"localization\.window_ahead_nodes.*> j_max"):
+        load_config({"localization": {"window_ahead_nodes": 4}})
+
+
+def test_cross_stage_bounds_are_checked():
+    with pytest.raises(ConfigError, match=r"modulation\.scale_min.*planner\.scale_s0"):
+        load_config({"modulation": {"scale_min": 2.0}})
+    with pytest.raises(ConfigError, match="modulation.enabled"):
+        load_config({"refinement": {"enabled": False}})
+
+
+def test_preset_key_in_file_picks_the_base(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("preset: placenav-falco\nplanner:\n  speed_v0_mps: 0.3\n")
+    config = load_config(path)
+    assert config.planner.speed_v0_mps == 0.3 and not config.refinement.enabled
+    with pytest.raises(ConfigError, match="unknown preset 'nope'"):
+        load_config({"preset": "nope"})
+
+
+def test_invalid_yaml_is_reported(tmp_path):
+    path = tmp_path / "c.yaml"
+    path.write_text("refinement: [unclosed\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(path)
+
+
+def test_missing_stages_are_reported_when_used():
+    missing = missing_stages(preset("egonav"))
+    assert "refinement" in missing and any(m.startswith("planner.kind") for m in missing)
+    with pytest.raises(StageNotImplementedError, match="refinement"):
+        require_implemented(preset("egonav"), "preset 'egonav'")
+    assert "refinement" not in missing_stages(preset("placenav"))
