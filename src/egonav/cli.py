@@ -126,5 +126,83 @@ def config_presets() -> None:
         click.echo(f"{name:16s} {changes}")
 
 
+@main.group("sim")
+def sim_group() -> None:
+    """The embedded simulator: layout families and previews."""
+
+
+@sim_group.command("families")
+def sim_families() -> None:
+    """List the procedural layout families."""
+    from egonav.sim.layouts import FAMILY_DESCRIPTIONS
+
+    for name, text in FAMILY_DESCRIPTIONS.items():
+        click.echo(f"{name:10s} {text}")
+
+
+def _family_option(f):
+    from egonav.sim.layouts import FAMILIES
+
+    return click.option("--family", required=True, type=click.Choice(list(FAMILIES)), help="Layout family.")(f)
+
+
+@sim_group.command("preview")
+@_family_option
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Scene seed.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--views", type=click.IntRange(min=0, max=20), default=3, show_default=True,
+              help="Camera views along the tour.")
+def sim_preview(family: str, seed: int, out_dir: Path, views: int) -> None:
+    """Write a top-down PNG (boxes, free space, tour, map nodes) and camera views (RGB, depth, labels)."""
+    from PIL import Image
+
+    from egonav.sim.collect import CollectionConfig, collect_map, tour_path, tour_poses
+    from egonav.sim.freespace import FreeSpace
+    from egonav.sim.layouts import generate_scene
+    from egonav.sim.render import MujocoRenderer
+    from egonav.sim.robot import RobotConfig
+    from egonav.viz.topdown import depth_image, label_image, save_topdown
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    robot = RobotConfig()
+    scene = generate_scene(family, seed)
+    free = FreeSpace.from_scene(scene, robot.radius_m, robot.height_m)
+    renderer = MujocoRenderer(scene, robot)
+    config = CollectionConfig()
+    tour = tour_path(scene, free, np.random.default_rng(config.seed))
+    topomap = collect_map(scene, robot, config, renderer=renderer)
+    save_topdown(out_dir / "topdown.png", scene, free, tour=tour, topomap=topomap)
+    poses = tour_poses(tour, config)
+    for k, i in enumerate(np.linspace(0, len(poses) - 1, views + 2)[1:-1].astype(int)):
+        view = renderer.render(poses[i])
+        Image.fromarray(view.rgb).save(out_dir / f"view{k}_rgb.png")
+        Image.fromarray(depth_image(view.depth, robot.max_depth_m)).save(out_dir / f"view{k}_depth.png")
+        Image.fromarray(label_image(view.labels)).save(out_dir / f"view{k}_labels.png")
+    click.echo(f"wrote {out_dir}: topdown.png and {views} views; {len(scene.boxes)} boxes, "
+               f"{topomap.num_nodes} map nodes")
+
+
+@map_group.command("collect")
+@_family_option
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Scene seed.")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--lighting", type=click.Choice(["default", "shifted"]), default="default", show_default=True)
+@click.option("--pose-noise", type=float, default=0.0, show_default=True, help="Position noise std (m).")
+def map_collect(family: str, seed: int, out_dir: Path, lighting: str, pose_noise: float) -> None:
+    """Drive the mapping tour in a simulator scene and write the map."""
+    from egonav.sim.collect import CollectionConfig, collect_map
+    from egonav.sim.layouts import generate_scene
+    from egonav.sim.render import Lighting
+
+    try:
+        config = CollectionConfig(pose_noise_m=pose_noise)
+    except ConfigError as err:
+        _fail(str(err))
+    light = Lighting.shifted() if lighting == "shifted" else Lighting()
+    topomap = collect_map(generate_scene(family, seed), config=config, lighting=light)
+    save_topomap(topomap, out_dir)
+    click.echo(f"wrote {out_dir}: {topomap.num_nodes} nodes, {len(topomap.views)} views, {topomap.num_edges} edges")
+
+
 if __name__ == "__main__":
     main()

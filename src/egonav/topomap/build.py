@@ -67,7 +67,7 @@ def build_topomap(sequences: Iterable[Sequence[Frame]], config: MapBuildConfig |
             if last_xy is not None:
                 travelled += float(np.linalg.norm(xy - last_xy))
             last_xy = xy
-            if last_kept_xy is not None and travelled < config.node_spacing_m:
+            if last_kept_xy is not None and travelled < config.node_spacing_m - 1e-6:
                 continue
             travelled = 0.0
             last_kept_xy = xy

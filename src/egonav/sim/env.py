@@ -1,0 +1,123 @@
+"""A Gymnasium-style navigation environment: ``reset() → observation``, ``step(command) → observation, info``."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from egonav.observation import Command, Observation
+from egonav.sim.episodes import Episode
+from egonav.sim.freespace import FreeSpace, disk_hits_boxes
+from egonav.sim.render import PERSON_RADIUS_M, Lighting, MujocoRenderer
+from egonav.sim.robot import RobotConfig, integrate_unicycle
+from egonav.sim.scene import Scene
+
+__all__ = ["Collision", "NavigationEnv"]
+
+
+@dataclass(frozen=True)
+class Collision:
+    """Where (world x, y in m) and when (s) the robot touched something, and what ('static' or 'person')."""
+
+    time_s: float
+    xy: tuple[float, float]
+    kind: str
+
+
+class NavigationEnv:
+    """The robot in a scene for one episode.
+
+    ``step`` applies a velocity command for one control period (1 / control_rate_hz), checking the
+    disk footprint for collisions at every sub-step; on contact the robot stays at its last free
+    sub-step pose and the collision is recorded. People move along their paths as time passes.
+    """
+
+    def __init__(self, scene: Scene, episode: Episode, robot: RobotConfig | None = None, *,
+                 lighting: Lighting | None = None, renderer: MujocoRenderer | None = None,
+                 free: FreeSpace | None = None) -> None:
+        self.scene, self.episode = scene, episode
+        self.robot = robot or RobotConfig()
+        self.free = free or FreeSpace.from_scene(scene, self.robot.radius_m, self.robot.height_m)
+        self.renderer = renderer or MujocoRenderer(scene, self.robot, lighting=lighting, num_people=len(episode.people))
+        if lighting is not None:
+            self.renderer.set_lighting(lighting)
+        if self.renderer.num_people < len(episode.people):
+            raise ValueError(f"the renderer shows {self.renderer.num_people} people, the episode has {len(episode.people)}")
+        self._boxes = scene.footprints(0.02, self.robot.height_m)
+        self._camera, self._mount = self.robot.camera(), self.robot.mount()
+        self._goal_field = self.free.geodesic_from(np.asarray(episode.goal_xy))
+        self.reset()
+
+    def reset(self) -> Observation:
+        """Put the robot at the episode's start pose at time 0."""
+        start = np.asarray(self.episode.start_pose, dtype=float)
+        if self._hits(start[None, :2], 0.0).any():
+            raise ValueError(f"start pose {np.round(start, 3).tolist()} is inside an obstacle")
+        self.pose = start
+        self.time_s = 0.0
+        self.path_length_m = 0.0
+        self.collisions: list[Collision] = []
+        return self._observe()
+
+    def _people_xy(self, time_s: float) -> np.ndarray:
+        return np.array([p.position(time_s) for p in self.episode.people]).reshape(-1, 2)
+
+    def _hits(self, xy: np.ndarray, time_s: float | np.ndarray) -> np.ndarray:
+        static = disk_hits_boxes(xy, self.robot.radius_m, *self._boxes)
+        if not self.episode.people:
+            return static
+        times = np.broadcast_to(np.asarray(time_s, dtype=float), (len(xy),))
+        people = np.stack([self._people_xy(t) for t in times])  # (K, P, 2)
+        close = np.linalg.norm(people - xy[:, None, :], axis=-1) < self.robot.radius_m + PERSON_RADIUS_M
+        return static | close.any(axis=1)
+
+    def _observe(self) -> Observation:
+        if self.episode.people:
+            people = self._people_xy(self.time_s)
+            padded = np.full((self.renderer.num_people, 2), np.nan)
+            padded[: len(people)] = people
+            self.renderer.set_people(padded)
+        view = self.renderer.render(self.pose)
+        return Observation(view.rgb, view.depth, self._camera, self._mount, self.time_s, view.labels)
+
+    def step(self, command: Command) -> tuple[Observation, dict]:
+        """Apply ``command`` for one control period; returns the new observation and an info dict with
+        ``pose`` (x, y, yaw), ``collided`` (this step), ``collisions`` (total), ``distance_to_goal_m``
+        (geodesic), ``euclidean_to_goal_m``, ``path_length_m`` (driven so far) and ``time_s``."""
+        if not isinstance(command, Command):
+            raise TypeError(f"step expects a Command, got {type(command).__name__}")
+        r = self.robot
+        v = float(np.clip(command.v_mps, -r.max_reverse_mps, r.max_speed_mps))
+        w = float(np.clip(command.omega_radps, -r.max_yaw_rate_radps, r.max_yaw_rate_radps))
+        dt = 1.0 / r.control_rate_hz
+        times = np.arange(1, r.substeps + 1) * dt / r.substeps
+        poses = integrate_unicycle(self.pose, v, w, times)
+        hit = self._hits(poses[:, :2], self.time_s + times)
+        collided = bool(hit.any())
+        if collided:
+            first = int(np.argmax(hit))
+            self.collisions.append(Collision(self.time_s + float(times[first]), tuple(map(float, poses[first, :2])),
+                                             "static" if disk_hits_boxes(poses[first:first + 1, :2], r.radius_m,
+                                                                         *self._boxes)[0] else "person"))
+            poses = poses[:first]
+        if len(poses):
+            track = np.vstack([self.pose[None, :2], poses[:, :2]])
+            self.path_length_m += float(np.linalg.norm(np.diff(track, axis=0), axis=1).sum())
+            self.pose = poses[-1]
+        self.time_s += dt
+        return self._observe(), self.info(collided)
+
+    def info(self, collided: bool = False) -> dict:
+        ij = self.free.grid.cell_of(self.pose[:2])
+        geodesic = float(self._goal_field[ij[0], ij[1]]) if self.free.grid.contains(ij) else math.inf
+        return {
+            "pose": tuple(map(float, self.pose)),
+            "collided": collided,
+            "collisions": len(self.collisions),
+            "distance_to_goal_m": geodesic,
+            "euclidean_to_goal_m": float(np.hypot(*(self.pose[:2] - np.asarray(self.episode.goal_xy)))),
+            "path_length_m": self.path_length_m,
+            "time_s": self.time_s,
+        }

@@ -1,0 +1,155 @@
+"""Benchmark episodes: start and goal on map nodes, by geodesic distance level, fully set by (level, seed).
+
+The seed picks the scene (among the evaluation scenes that have routes of that length), the start and
+goal nodes, a small perturbation of the start pose and, with dynamic obstacles, the people's paths.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from egonav.sim.freespace import FreeSpace
+from egonav.topomap import TopoMap
+
+__all__ = ["EVAL_SCENES", "LEVELS", "PUBLISHED_SEEDS", "TUNING_SCENES", "Episode", "Person", "sample_episode"]
+
+LEVELS: dict[str, tuple[float, float]] = {"short": (3.0, 10.0), "medium": (10.0, 20.0), "long": (20.0, math.inf)}
+"""Geodesic start-goal distance ranges in metres: short < 10 m, medium 10–20 m, long > 20 m."""
+
+EVAL_SCENES: tuple[tuple[str, int], ...] = (
+    ("apartment", 0), ("apartment", 1), ("apartment", 2), ("corridor", 0), ("corridor", 1), ("office", 0),
+    ("office", 1), ("playroom", 0), ("playroom", 1), ("bedroom", 0), ("bedroom", 1), ("apartment", 3),
+)
+"""The twelve evaluation scenes (as the paper's twelve), as (family, seed)."""
+
+TUNING_SCENES: tuple[tuple[str, int], ...] = (
+    ("apartment", 100), ("corridor", 100), ("office", 100), ("playroom", 100), ("bedroom", 100),
+)
+"""Five held-out scenes for parameter tuning, disjoint from the evaluation scenes."""
+
+PUBLISHED_SEEDS: dict[str, tuple[int, ...]] = {level: tuple(range(30)) for level in LEVELS}
+"""The default episode seeds of every level (30 episodes each)."""
+
+_START_OFFSET_M = 0.05
+_START_HEADING_RAD = math.radians(5.0)
+
+
+@dataclass(frozen=True)
+class Person:
+    """A dynamic obstacle walking back and forth between a and b (m) at ``speed_mps``, starting at ``phase`` ∈ [0, 1)."""
+
+    a: tuple[float, float]
+    b: tuple[float, float]
+    speed_mps: float
+    phase: float
+
+    def position(self, time_s: float) -> np.ndarray:
+        a, b = np.asarray(self.a), np.asarray(self.b)
+        length = float(np.linalg.norm(b - a))
+        if length == 0:
+            return a
+        s = (self.phase * 2 * length + self.speed_mps * time_s) % (2 * length)
+        return a + (b - a) * (s if s <= length else 2 * length - s) / length
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One navigation task in one scene."""
+
+    level: str
+    seed: int
+    family: str
+    scene_seed: int
+    start_node: int
+    goal_node: int
+    start_pose: tuple[float, float, float]
+    goal_xy: tuple[float, float]
+    geodesic_m: float
+    map_path_m: float
+    people: tuple[Person, ...] = ()
+
+    @property
+    def scene_name(self) -> str:
+        return f"{self.family}-{self.scene_seed}"
+
+
+def _level_rng(level: str, seed: int) -> np.random.Generator:
+    if level not in LEVELS:
+        raise ValueError(f"unknown level {level!r}; allowed: {', '.join(LEVELS)}")
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"episode seed must be a non-negative integer, got {seed!r}")
+    return np.random.default_rng([list(LEVELS).index(level), int(seed)])
+
+
+def scene_order(level: str, seed: int, scenes: tuple[tuple[str, int], ...] = EVAL_SCENES) -> list[tuple[str, int]]:
+    """The scenes in the order the episode (level, seed) tries them."""
+    rng = _level_rng(level, seed)
+    return [scenes[i] for i in rng.permutation(len(scenes))]
+
+
+def sample_episode(level: str, seed: int, family: str, scene_seed: int, topomap: TopoMap, free: FreeSpace,
+                   *, dynamic_people: int = 0, tries: int = 60) -> Episode | None:
+    """The episode (level, seed) in one scene, or None when the scene has no route in the level's range."""
+    lo, hi = LEVELS[level]
+    rng = np.random.default_rng([list(LEVELS).index(level), int(seed), 7])
+    node_xy = topomap.poses[:, :2]
+    node_free = free.is_free(node_xy)
+    candidates = np.flatnonzero(node_free)
+    if len(candidates) < 2:
+        return None
+    for _ in range(tries):
+        start = int(rng.choice(candidates))
+        field = free.geodesic_from(node_xy[start])
+        ij = free.grid.cell_of(node_xy[candidates])
+        dist = field[ij[:, 0], ij[:, 1]]
+        goals = candidates[(dist >= lo) & (dist < hi) & np.isfinite(dist)]
+        if len(goals) == 0:
+            continue
+        goal = int(rng.choice(goals))
+        try:
+            map_path = topomap.shortest_path(start, goal, weight="metric")
+        except ValueError:
+            continue
+        start_pose = _perturbed_start(topomap.poses[start], free, rng)
+        people = _crossing_people(topomap.poses[map_path, :2], free, rng, dynamic_people)
+        return Episode(level, int(seed), family, int(scene_seed), start, goal, start_pose,
+                       tuple(float(v) for v in node_xy[goal]), float(dist[candidates == goal][0]),
+                       topomap.path_length_m(map_path), people)
+    return None
+
+
+def _perturbed_start(pose: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> tuple[float, float, float]:
+    for _ in range(20):
+        x = pose[0] + rng.normal(0, _START_OFFSET_M)
+        y = pose[1] + rng.normal(0, _START_OFFSET_M)
+        if free.is_free(np.array([x, y])):
+            return (float(x), float(y), float(pose[2] + rng.normal(0, _START_HEADING_RAD)))
+    return (float(pose[0]), float(pose[1]), float(pose[2]))
+
+
+def _crossing_people(route: np.ndarray, free: FreeSpace, rng: np.random.Generator, count: int) -> tuple[Person, ...]:
+    """People crossing the route at random points of its middle 60 %, on 3 m segments across it."""
+    people = []
+    if count == 0 or len(route) < 4:
+        return ()
+    for _ in range(count * 10):
+        if len(people) == count:
+            break
+        k = int(rng.integers(int(0.2 * len(route)), max(int(0.8 * len(route)), int(0.2 * len(route)) + 1)))
+        k = min(max(k, 1), len(route) - 2)
+        tangent = route[k + 1] - route[k - 1]
+        normal = np.array([-tangent[1], tangent[0]]) / (np.linalg.norm(tangent) + 1e-9)
+        ends = [route[k] + normal * 1.5, route[k] - normal * 1.5]
+        # shorten each half until its end lies in free space
+        for i, sign in enumerate((1.0, -1.0)):
+            for frac in np.linspace(1.0, 0.2, 9):
+                end = route[k] + sign * normal * 1.5 * frac
+                if free.is_free(end):
+                    ends[i] = end
+                    break
+        people.append(Person(tuple(map(float, ends[0])), tuple(map(float, ends[1])),
+                             float(rng.uniform(0.3, 0.6)), float(rng.random())))
+    return tuple(people)
