@@ -54,3 +54,27 @@ def test_every_command_has_help():
     for args in (["--help"], ["map", "--help"], ["map", "build", "--help"], ["map", "info", "--help"],
                  ["config", "show", "--help"], ["config", "presets", "--help"]):
         assert runner.invoke(main, args).exit_code == 0, args
+
+
+def test_map_describe_and_vpr_embed(loop_recording, tmp_path):
+    import numpy as np
+
+    from egonav.topomap import load_topomap
+
+    images, poses, depth = loop_recording
+    out = tmp_path / "map"
+    runner = CliRunner()
+    assert runner.invoke(main, ["map", "build", "--images", str(images), "--poses", str(poses),
+                                "--out", str(out)]).exit_code == 0
+    result = runner.invoke(main, ["map", "describe", str(out), "--backend", "hog"])
+    assert result.exit_code == 0, result.output
+    topomap = load_topomap(out)
+    assert topomap.descriptors.backend.startswith("hog") and topomap.descriptors.vectors.shape[0] == len(topomap.views)
+    files = sorted(images.iterdir())[:3]
+    emb = runner.invoke(main, ["vpr", "embed", "--backend", "hog", "--out", str(tmp_path / "d.npy"), *map(str, files)])
+    assert emb.exit_code == 0, emb.output
+    vectors = np.load(tmp_path / "d.npy")
+    assert vectors.shape == (3, topomap.descriptors.dim) and vectors.dtype == np.float32
+    np.testing.assert_allclose(vectors[0], topomap.descriptors.vectors[0], atol=1e-6)  # first view = first image
+    bad = runner.invoke(main, ["map", "describe", str(out), "--backend", "mixvpr"])
+    assert bad.exit_code == 2 and "--checkpoint" in bad.output

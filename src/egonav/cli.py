@@ -93,6 +93,69 @@ def map_info(map_dir: Path) -> None:
     click.echo(f"descriptors: {'none' if d is None else f'{d.backend}, {d.dim}-d'}")
 
 
+def _backend_options(f):
+    from egonav.vpr import BACKENDS, VprConfig
+
+    f = click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
+                     help="Checkpoint of a learned backend (mixvpr).")(f)
+    return click.option("--backend", type=click.Choice(list(BACKENDS)), default=VprConfig().backend, show_default=True,
+                        help="Descriptor backend.")(f)
+
+
+def _make_backend(backend: str, checkpoint: Path | None):
+    from egonav.vpr import make_backend
+
+    try:
+        return make_backend(backend, str(checkpoint) if checkpoint else "")
+    except (ValueError, OSError, ImportError) as err:
+        _fail(str(err))
+
+
+@map_group.command("describe")
+@click.argument("map_dir", type=click.Path(path_type=Path))
+@_backend_options
+def map_describe(map_dir: Path, backend: str, checkpoint: Path | None) -> None:
+    """Compute and store a descriptor for every view of a map (replacing any earlier ones)."""
+    from egonav.topomap import save_descriptors
+    from egonav.vpr.matching import describe_map
+
+    try:
+        topomap = load_topomap(map_dir)
+    except MapFormatError as err:
+        _fail(str(err))
+    model = _make_backend(backend, checkpoint)
+    descriptors = describe_map(topomap, model)
+    save_descriptors(map_dir, descriptors)
+    click.echo(f"stored {len(topomap.views)} descriptors ({descriptors.backend}, {descriptors.dim}-d) in {map_dir}")
+
+
+@main.group("vpr")
+def vpr_group() -> None:
+    """Place-recognition descriptors outside the agent."""
+
+
+@vpr_group.command("embed")
+@_backend_options
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              help="Output .npy file: an N×D float32 array, rows in the order of the images.")
+@click.argument("images", nargs=-1, required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path))
+def vpr_embed(backend: str, checkpoint: Path | None, out_file: Path, images: tuple[Path, ...]) -> None:
+    """Write the descriptors of IMAGE... to an .npy file."""
+    from egonav.topomap.io import read_rgb
+
+    model = _make_backend(backend, checkpoint)
+    try:
+        vectors = model.describe([read_rgb(p) for p in images])
+    except ValueError as err:
+        _fail(str(err))
+    out_file.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out_file.with_name(f".{out_file.name}.tmp")
+    with open(tmp, "wb") as f:
+        np.save(f, vectors.astype(np.float32), allow_pickle=False)
+    tmp.replace(out_file)
+    click.echo(f"wrote {out_file}: {vectors.shape[0]}×{vectors.shape[1]} ({model.name})")
+
+
 @main.group("config")
 def config_group() -> None:
     """Show configurations and presets."""

@@ -71,7 +71,8 @@ class AgentConfig(StageConfig):
             raise ConfigError("localization.recovery", "recovery needs localization.filtering (jump detection); allowed: false here")
 
 
-_NO_FILTERING = {"localization.filtering": False, "localization.recovery": False}
+# Without EgoNav's filtering the window is PlaceNav's symmetric ±2 nodes around the last match.
+_NO_FILTERING = {"localization.filtering": False, "localization.recovery": False, "localization.window_ahead_nodes": 2}
 _NO_REFINEMENT = {"refinement.enabled": False, "modulation.enabled": False}
 _FIXED_FALCO = {"modulation.enabled": False}
 _DIRECT = {"planner.kind": "direct", **_NO_REFINEMENT}
@@ -149,7 +150,12 @@ class StageNotImplementedError(NotImplementedError):
 
 # (section, field, value) → "module:attribute" that implements it. A stage that a configuration selects
 # and that is absent here, or whose attribute cannot be imported, is reported as missing.
-STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {}
+STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
+    ("vpr", "backend", "hog"): "egonav.vpr.classical:HogBackend",
+    ("vpr", "backend", "thumbnail"): "egonav.vpr.classical:ThumbnailBackend",
+    ("localization", "retrieval", "window"): "egonav.localization:PathTracker",
+    ("localization", "recovery", True): "egonav.localization:Recovery",
+}
 
 _STAGE_SELECTORS: list[tuple[str, str]] = [
     ("vpr", "backend"),

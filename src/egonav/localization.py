@@ -1,12 +1,36 @@
-"""Localization along the planned path Γ (paper section III-B): configuration."""
+"""Localization along the planned path Γ (paper section III-B).
+
+* :class:`PathTracker`: VPR over a sliding window along Γ, the clamp m = max(m_raw, m_prev), jump
+  detection (m_raw − m_prev > j_max), the subgoal a fixed number of nodes ahead, goal arrival.
+* :class:`SequenceLocalizer`: a short keyframe sequence matched against the whole map by dynamic
+  programming over the map graph (start-up and recovery), with a margin test.
+* :class:`Recovery`: the explicit recovery state machine (backtrack by replaying buffered commands in
+  reverse, relocalize by sequence, replan; give up after a number of tries).
+"""
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
+from enum import Enum
 
+import numpy as np
+from scipy.sparse import csr_matrix, identity
+
+from egonav.observation import Command
 from egonav.params import ConfigError, StageConfig, param
+from egonav.topomap import TopoMap
+from egonav.vpr.matching import NodeDescriptors
 
-__all__ = ["LocalizationConfig"]
+__all__ = [
+    "LocalizationConfig",
+    "PathTracker",
+    "Recovery",
+    "RecoveryPhase",
+    "SequenceLocalizer",
+    "SequenceMatch",
+    "TrackStep",
+]
 
 
 @dataclass(frozen=True)
@@ -38,6 +62,16 @@ class LocalizationConfig(StageConfig):
                                     source="our choice", lo=1, hi=100)
     max_recovery_tries: int = param(3, doc="recoveries allowed per episode before the agent stops safely",
                                     source="our choice", lo=0, hi=100)
+    sequence_hops: int = param(2, doc="largest graph step between consecutive keyframes in sequence matching",
+                               unit="nodes", source="SeqLoc design h_max ≈ 2", lo=1, hi=10)
+    sequence_margin: float = param(
+        0.5, doc="accept a sequence match when the best score elsewhere is worse by at least this (z-score units)",
+        source="our choice (benchmarks/vpr_eval.py)", lo=0.0, hi=10.0,
+    )
+    sequence_exclusion_hops: int = param(8, doc="nodes this close (hops) to the best match do not count as 'elsewhere'",
+                                         source="SeqLoc design w_excl ≈ 2 j_max", lo=1, hi=100)
+    max_sequence_keyframes: int = param(20, doc="keyframes are added up to this many while the match is ambiguous",
+                                        source="SeqLoc design (5 → 10 → 20)", lo=1, hi=200)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -46,3 +80,214 @@ class LocalizationConfig(StageConfig):
                 "window_ahead_nodes",
                 f"got {self.window_ahead_nodes}; allowed: an integer > j_max ({self.j_max}) so that a jump is observable",
             )
+
+
+# --------------------------------------------------------------------------------------------- tracking
+
+
+@dataclass(frozen=True)
+class TrackStep:
+    """One tracking cycle. Indices are positions along Γ; nodes are map node ids.
+
+    ``jump`` is True when m_raw exceeded m_prev by more than j_max (the index was not moved then).
+    """
+
+    m_raw: int
+    m: int
+    matched_node: int
+    subgoal_index: int
+    subgoal_node: int
+    similarity: float
+    jump: bool
+    reached_goal: bool
+
+
+class PathTracker:
+    """Window matching along Γ with the paper's clamp and jump detection."""
+
+    def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, start_index: int = 0) -> None:
+        path = np.asarray(path, dtype=np.int64)
+        if path.ndim != 1 or len(path) == 0:
+            raise ValueError("the path Γ must be a non-empty 1-D array of node ids")
+        if path.min() < 0 or path.max() >= nodes.num_nodes:
+            raise ValueError(f"the path Γ names nodes outside the map (0..{nodes.num_nodes - 1})")
+        if not 0 <= start_index < len(path):
+            raise ValueError(f"start index {start_index} is outside the path of {len(path)} nodes")
+        self.path, self.nodes, self.config = path, nodes, config
+        self.m = int(start_index)
+
+    @property
+    def goal_index(self) -> int:
+        return len(self.path) - 1
+
+    def window(self) -> tuple[int, int]:
+        """[lo, hi] indices along Γ searched this cycle (clipped to the path)."""
+        c = self.config
+        return max(self.m - c.window_behind_nodes, 0), min(self.m + c.window_ahead_nodes, self.goal_index)
+
+    def step(self, descriptor: np.ndarray) -> TrackStep:
+        """Match one query descriptor and advance the index."""
+        c = self.config
+        lo, hi = self.window()
+        sims = self.nodes.similarity_of(descriptor, self.path[lo:hi + 1])
+        m_raw = lo + int(np.argmax(sims))
+        jump = c.filtering and m_raw - self.m > c.j_max
+        if not jump:
+            self.m = max(m_raw, self.m) if c.filtering else m_raw
+        sub = min(self.m + c.lookahead_nodes, self.goal_index)
+        return TrackStep(m_raw, self.m, int(self.path[self.m]), sub, int(self.path[sub]), float(sims[m_raw - lo]),
+                         bool(jump), self.m == self.goal_index)
+
+
+# ----------------------------------------------------------------------------------- sequence matching
+
+
+@dataclass(frozen=True)
+class SequenceMatch:
+    """Result of matching L keyframes against the whole map; ``node`` is where the last keyframe is."""
+
+    node: int
+    score: float
+    runner_up_score: float
+    accepted: bool
+    keyframes: int
+
+    @property
+    def margin(self) -> float:
+        return self.runner_up_score - self.score
+
+
+class SequenceLocalizer:
+    """Keyframe sequences matched against every node by min-sum dynamic programming on the map graph.
+
+    Keyframe j may sit at any node within ``sequence_hops`` graph hops of keyframe j−1's node (staying
+    put included), so the alignment follows edges in either direction and through junctions. Cost per
+    keyframe: one N×D product plus a pass over the sparse neighbourhood, linear in the map size.
+    """
+
+    def __init__(self, topomap: TopoMap, nodes: NodeDescriptors, config: LocalizationConfig) -> None:
+        if topomap.num_nodes < 2:
+            raise ValueError("sequence localization needs a map of at least 2 nodes")
+        self.nodes, self.config = nodes, config
+        n = topomap.num_nodes
+        e = topomap.edges
+        adj = csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n))
+        step = (adj + identity(n, format="csr")).astype(bool).astype(np.int32)
+        reach = step.copy()
+        for _ in range(config.sequence_hops - 1):
+            reach = (reach @ step).astype(bool).astype(np.int32)
+        self._reach = reach.tocsr()
+        self._reach.sort_indices()
+        excl = identity(n, format="csr", dtype=np.int32)
+        for _ in range(config.sequence_exclusion_hops):
+            excl = (excl @ step).astype(bool).astype(np.int32)
+        self._exclusion = excl.tocsr()
+
+    def match(self, keyframes: np.ndarray) -> SequenceMatch:
+        """Match (L, D) keyframe descriptors, oldest first."""
+        q = np.atleast_2d(np.asarray(keyframes, dtype=np.float32))
+        if len(q) == 0:
+            raise ValueError("no keyframes to match")
+        dist = np.sqrt(np.maximum(2.0 - 2.0 * self.nodes.similarity(q), 0.0))  # (L, N)
+        mu, sigma = dist.mean(axis=1, keepdims=True), dist.std(axis=1, keepdims=True)
+        z = (dist - mu) / np.maximum(sigma, 1e-6)
+        indptr, indices = self._reach.indptr, self._reach.indices
+        acc = z[0].copy()
+        for j in range(1, len(z)):
+            acc = z[j] + np.minimum.reduceat(acc[indices], indptr[:-1])
+        score = acc / len(z)
+        best = int(np.argmin(score))
+        near = np.zeros(len(score), dtype=bool)
+        near[self._exclusion[best].indices] = True
+        runner_up = float(score[~near].min()) if (~near).any() else float("inf")
+        accepted = runner_up - float(score[best]) >= self.config.sequence_margin
+        return SequenceMatch(best, float(score[best]), runner_up, bool(accepted), len(z))
+
+
+# ------------------------------------------------------------------------------------------- recovery
+
+
+class RecoveryPhase(Enum):
+    TRACKING = "tracking"
+    BACKTRACKING = "backtracking"
+    RELOCALIZING = "relocalizing"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class RecoveryStep:
+    """What the recovery machine wants this cycle: a command to execute (None: none of its own), and
+    the node it relocalized to (set once, when relocalization succeeds)."""
+
+    phase: RecoveryPhase
+    command: Command | None
+    relocalized_node: int | None = None
+    match: SequenceMatch | None = None
+
+
+class Recovery:
+    """Backtrack, relocalize by sequence matching, hand back the node to replan from; or give up.
+
+    While TRACKING, every executed command is recorded in a buffer of ``backtrack_steps``. ``start()``
+    switches to BACKTRACKING: each cycle replays the newest buffered command negated, and the view is
+    kept as a keyframe whenever the replayed motion has covered one node spacing. When the buffer is
+    empty, RELOCALIZING matches the keyframes against the whole map; an ambiguous match creeps forward
+    slowly collecting more keyframes (up to ``max_sequence_keyframes``). Success returns to TRACKING with
+    the recovered node; a try that ends ambiguous counts against ``max_recovery_tries``, after which the
+    phase is FAILED and the agent stops.
+    """
+
+    CREEP = Command(0.1, 0.0)
+
+    def __init__(self, localizer: SequenceLocalizer, config: LocalizationConfig, *, control_period_s: float,
+                 node_spacing_m: float) -> None:
+        self.localizer, self.config = localizer, config
+        self.dt, self.spacing = control_period_s, node_spacing_m
+        self.phase = RecoveryPhase.TRACKING
+        self.tries = 0
+        self._buffer: deque[Command] = deque(maxlen=max(config.backtrack_steps, 1))
+        self._keyframes: list[np.ndarray] = []
+        self._travel = 0.0
+        self._target = config.sequence_keyframes
+
+    def record(self, command: Command) -> None:
+        """Remember a command executed while tracking."""
+        if self.phase is RecoveryPhase.TRACKING and self.config.backtrack_steps > 0:
+            self._buffer.append(command)
+
+    def start(self) -> None:
+        """A jump was detected: begin a recovery try (or fail when the tries are used up)."""
+        if self.tries >= self.config.max_recovery_tries:
+            self.phase = RecoveryPhase.FAILED
+            return
+        self.tries += 1
+        self.phase = RecoveryPhase.BACKTRACKING
+        self._keyframes, self._travel, self._target = [], 0.0, self.config.sequence_keyframes
+
+    def step(self, descriptor: np.ndarray) -> RecoveryStep:
+        """Advance the machine with the current view's descriptor."""
+        if self.phase in (RecoveryPhase.TRACKING, RecoveryPhase.FAILED):
+            return RecoveryStep(self.phase, Command.stop() if self.phase is RecoveryPhase.FAILED else None)
+        if not self._keyframes or self._travel >= self.spacing:
+            self._keyframes.append(np.asarray(descriptor, dtype=np.float32))
+            self._travel = 0.0
+        if self.phase is RecoveryPhase.BACKTRACKING:
+            if self._buffer:
+                cmd = self._buffer.pop()
+                self._travel += abs(cmd.v_mps) * self.dt
+                return RecoveryStep(self.phase, Command(-cmd.v_mps, -cmd.omega_radps))
+            self.phase = RecoveryPhase.RELOCALIZING
+        if len(self._keyframes) >= min(self._target, self.config.max_sequence_keyframes):
+            match = self.localizer.match(np.stack(self._keyframes))
+            if match.accepted:
+                self.phase = RecoveryPhase.TRACKING
+                self._buffer.clear()
+                return RecoveryStep(self.phase, Command.stop(), match.node, match)
+            if len(self._keyframes) >= self.config.max_sequence_keyframes:
+                # this try ended ambiguous: begin the next one, or fail when the tries are used up
+                self.phase = RecoveryPhase.TRACKING
+                self.start()
+                return RecoveryStep(self.phase, Command.stop(), None, match)
+            self._target = min(2 * self._target, self.config.max_sequence_keyframes)
+        self._travel += abs(self.CREEP.v_mps) * self.dt
+        return RecoveryStep(self.phase, self.CREEP)

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from egonav.params import StageConfig, param
 
-__all__ = ["VprConfig"]
+__all__ = ["VprConfig", "make_backend"]
 
 
 @dataclass(frozen=True)
@@ -14,8 +14,31 @@ class VprConfig(StageConfig):
     """Which descriptor backend localizes the robot."""
 
     backend: str = param(
-        "thumbnail", doc="descriptor backend: 'thumbnail' (weight-free default) or 'mixvpr' (needs a checkpoint)",
-        source="DESIGN.md section 4", choices=("thumbnail", "mixvpr"),
+        "hog", doc="descriptor backend: 'hog' (weight-free default, HOG of the reduced grey image), "
+        "'thumbnail' (weight-free, patch-normalised thumbnails) or 'mixvpr' (needs a checkpoint)",
+        source="DESIGN.md section 4; default chosen by benchmarks/vpr_eval.py", choices=("thumbnail", "hog", "mixvpr"),
     )
     checkpoint: str = param("", doc="checkpoint file of a learned backend ('' for weight-free backends)",
                             source="user")
+
+
+BACKENDS = ("thumbnail", "hog", "mixvpr")
+
+
+def make_backend(name: str, checkpoint: str = ""):
+    """The descriptor backend of a name; learned backends load their checkpoint (torch imported only then)."""
+    if name == "thumbnail":
+        from egonav.vpr.classical import ThumbnailBackend
+
+        return ThumbnailBackend()
+    if name == "hog":
+        from egonav.vpr.classical import HogBackend
+
+        return HogBackend()
+    if name == "mixvpr":
+        if not checkpoint:
+            raise ValueError("the mixvpr backend needs --checkpoint PATH (a MixVPR .ckpt or state_dict)")
+        from egonav.vpr.mixvpr import MixVprBackend
+
+        return MixVprBackend.from_checkpoint(checkpoint)
+    raise ValueError(f"unknown descriptor backend {name!r}; allowed: {', '.join(BACKENDS)}")

@@ -1,0 +1,64 @@
+"""Descriptor matching against a map: per-node similarity (a node scores by its best view)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from egonav.topomap import DescriptorSet, TopoMap
+from egonav.vpr.base import DescriptorBackend, DescriptorMismatchError
+
+__all__ = ["NodeDescriptors", "describe_map"]
+
+
+def describe_map(topomap: TopoMap, backend: DescriptorBackend, batch: int = 64) -> DescriptorSet:
+    """Descriptors of every view of a map, in view order."""
+    rows = [backend.describe([v.rgb for v in topomap.views[i:i + batch]]) for i in range(0, len(topomap.views), batch)]
+    return DescriptorSet(backend.name, np.concatenate(rows).astype(np.float32))
+
+
+class NodeDescriptors:
+    """A map's view descriptors arranged for fast node matching.
+
+    ``similarity(q)`` is the cosine similarity of a query to every node, a node taking the best of its
+    views; ``distance(q)`` is the matching distance sqrt(2 − 2·similarity) of unit vectors.
+    """
+
+    def __init__(self, topomap: TopoMap, backend_name: str, dim: int) -> None:
+        d = topomap.descriptors
+        if d is None:
+            raise DescriptorMismatchError(
+                f"the map has no descriptors; run `egonav map describe MAPDIR --backend {backend_name.split('-')[0]}`")
+        if d.backend != backend_name or d.dim != dim:
+            raise DescriptorMismatchError(
+                f"the map's descriptors come from backend '{d.backend}' ({d.dim}-d), but the localizer uses "
+                f"'{backend_name}' ({dim}-d); describe the map again with the same backend")
+        self.num_nodes = topomap.num_nodes
+        self.dim = dim
+        order = np.argsort(topomap.view_node, kind="stable")
+        self.vectors = d.vectors[order]
+        self.view_node = topomap.view_node[order]
+        self._starts = np.flatnonzero(np.r_[True, np.diff(self.view_node) != 0])
+
+    def _check(self, query: np.ndarray) -> np.ndarray:
+        q = np.asarray(query, dtype=np.float32)
+        if q.shape[-1] != self.dim:
+            raise DescriptorMismatchError(f"query descriptor has {q.shape[-1]} dimensions, the map's have {self.dim}")
+        if not np.isfinite(q).all():
+            raise ValueError("query descriptor contains NaN or infinite values")
+        return q
+
+    def similarity(self, query: np.ndarray) -> np.ndarray:
+        """(N,) best-view cosine similarity for one (D,) query, or (L, N) for (L, D) queries."""
+        q = self._check(query)
+        views = q @ self.vectors.T  # (..., V)
+        return np.maximum.reduceat(views, self._starts, axis=-1)
+
+    def similarity_of(self, query: np.ndarray, nodes: np.ndarray) -> np.ndarray:
+        """Best-view similarity of one query to a subset of nodes (cheap for a small window)."""
+        q = self._check(query)
+        nodes = np.asarray(nodes)
+        ends = np.r_[self._starts[1:], len(self.view_node)]
+        return np.array([float((self.vectors[self._starts[n]:ends[n]] @ q).max()) for n in nodes], dtype=np.float32)
+
+    def distance(self, query: np.ndarray) -> np.ndarray:
+        return np.sqrt(np.maximum(2.0 - 2.0 * self.similarity(query), 0.0))
