@@ -107,6 +107,17 @@ def timings(robot: RobotConfig) -> None:
         seq = SequenceLocalizer(big, nodes, LocalizationConfig())
         t_seq = _median(lambda: seq.match(vectors[100:105]), 10)
         print(f"| {name} | {t_desc:.2f} ms | {t_window:.3f} ms | {t_seq:.1f} ms |")
+    try:
+        import torch
+
+        from egonav.vpr.mixvpr import MixVPR, MixVprBackend
+    except ImportError:
+        print("| mixvpr-4096 | torch not installed | | |")
+        return
+    torch.set_num_threads(2)
+    backend = MixVprBackend(MixVPR())  # untrained weights: the same arithmetic as the released model
+    t_desc = _median(lambda: backend.describe([image]), 10)
+    print(f"| mixvpr-4096 (torch, 2 threads) | {t_desc:.1f} ms | as above | as above (D = 4096: larger product) |")
 
 
 def _median(fn, repeats: int) -> float:
@@ -122,10 +133,12 @@ def _median(fn, repeats: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", default="apartment:0,corridor:0,office:0")
+    parser.add_argument("--timings-only", action="store_true")
     args = parser.parse_args()
     scenes = [(s.split(":")[0], int(s.split(":")[1])) for s in args.scenes.split(",")]
     robot = RobotConfig()
-    evaluate(scenes, robot)
+    if not args.timings_only:
+        evaluate(scenes, robot)
     timings(robot)
 
 

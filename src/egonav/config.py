@@ -153,6 +153,7 @@ class StageNotImplementedError(NotImplementedError):
 STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
     ("vpr", "backend", "hog"): "egonav.vpr.classical:HogBackend",
     ("vpr", "backend", "thumbnail"): "egonav.vpr.classical:ThumbnailBackend",
+    ("vpr", "backend", "mixvpr"): "egonav.vpr.mixvpr:MixVprBackend",
     ("localization", "retrieval", "window"): "egonav.localization:PathTracker",
     ("localization", "recovery", True): "egonav.localization:Recovery",
 }
