@@ -15,6 +15,13 @@ class CheckpointError(ValueError):
     """A checkpoint is unreadable or does not match the model; the message names the keys or the problem."""
 
 
+_STORAGE_DTYPES = {
+    "FloatStorage": torch.float32, "DoubleStorage": torch.float64, "HalfStorage": torch.float16,
+    "BFloat16Storage": torch.bfloat16, "LongStorage": torch.int64, "IntStorage": torch.int32,
+    "ShortStorage": torch.int16, "CharStorage": torch.int8, "ByteStorage": torch.uint8, "BoolStorage": torch.bool,
+}
+
+
 class _WeightsOnlyUnpickler(pickle.Unpickler):
     """Rebuilds tensors and plain containers from a pickled whole model without importing its classes.
 
@@ -34,10 +41,11 @@ class _WeightsOnlyUnpickler(pickle.Unpickler):
         self._storages = storages
 
     def find_class(self, module: str, name: str):
+        module = {"__builtin__": "builtins", "copy_reg": "copyreg"}.get(module, module)  # protocol-2 names
         if (module, name) in self._ALLOWED:
             return super().find_class(module, name)
-        if module == "torch" and name.endswith("Storage"):
-            return getattr(torch, name)
+        if module == "torch" and name in _STORAGE_DTYPES:
+            return _STORAGE_DTYPES[name]
         return type(name, (_Stub,), {"__module__": module})
 
     def persistent_load(self, pid):
@@ -80,10 +88,10 @@ def _load_pickled_model(path: Path) -> dict[str, torch.Tensor]:
         data_name = f"{root}/data.pkl"
 
         def storage(pid):
-            _, storage_type, key, _location, _numel = pid
+            _, dtype, key, _location, _numel = pid
             raw = bytearray(archive.read(f"{root}/data/{key}"))
             untyped = torch.frombuffer(raw, dtype=torch.uint8).untyped_storage() if raw else torch.UntypedStorage(0)
-            return torch.storage.TypedStorage(wrap_storage=untyped, dtype=storage_type.dtype, _internal=True)
+            return torch.storage.TypedStorage(wrap_storage=untyped, dtype=dtype, _internal=True)
 
         with archive.open(data_name) as f:
             obj = _WeightsOnlyUnpickler(f, storage).load()
@@ -105,7 +113,7 @@ def load_state_dict_file(path: str | Path, *, model_key: str = "model") -> dict[
         raise CheckpointError(f"{path}: checkpoint file does not exist")
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, AttributeError, TypeError) as err:
+    except (pickle.UnpicklingError, RuntimeError, AttributeError, TypeError, OSError, EOFError, ValueError) as err:
         if not zipfile.is_zipfile(path):
             raise CheckpointError(f"{path}: not a readable torch checkpoint (truncated or corrupt?): {err}") from None
         try:

@@ -156,6 +156,34 @@ def vpr_embed(backend: str, checkpoint: Path | None, out_file: Path, images: tup
     click.echo(f"wrote {out_file}: {vectors.shape[0]}×{vectors.shape[1]} ({model.name})")
 
 
+@main.group("export")
+def export_group() -> None:
+    """Export learned models to ONNX."""
+
+
+@export_group.command("gnm")
+@click.option("--checkpoint", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="GNM checkpoint (the official .pth or a state_dict).")
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path))
+def export_gnm(checkpoint: Path, out_file: Path) -> None:
+    """Write a GNM checkpoint as ONNX and check it against torch."""
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.gnm import load_gnm, torch_runner
+    from egonav.prediction.onnx_gnm import export_gnm_onnx, onnx_runner
+
+    try:
+        model = load_gnm(checkpoint)
+    except CheckpointError as err:
+        _fail(str(err))
+    export_gnm_onnx(model, out_file)
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((1, 18, 64, 85)).astype(np.float32)
+    goal = rng.standard_normal((1, 3, 64, 85)).astype(np.float32)
+    reference, exported = torch_runner(model)(obs, goal), onnx_runner(out_file)(obs, goal)
+    gap = max(float(np.abs(a - b).max()) for a, b in zip(reference, exported))
+    click.echo(f"wrote {out_file}; onnxruntime vs torch on a random input: max |difference| {gap:.2e}")
+
+
 @main.group("config")
 def config_group() -> None:
     """Show configurations and presets."""

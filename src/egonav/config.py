@@ -156,6 +156,9 @@ STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
     ("vpr", "backend", "mixvpr"): "egonav.vpr.mixvpr:MixVprBackend",
     ("localization", "retrieval", "window"): "egonav.localization:PathTracker",
     ("localization", "recovery", True): "egonav.localization:Recovery",
+    ("prediction", "predictor", "map-poses"): "egonav.prediction.map_poses:MapPosePredictor",
+    ("prediction", "predictor", "gnm"): "egonav.prediction.gnm:GnmPredictor",
+    ("planner", "kind", "direct"): "egonav.planner.direct:pd_command",
 }
 
 _STAGE_SELECTORS: list[tuple[str, str]] = [
