@@ -40,7 +40,7 @@ def tracker():
 def test_tracker_advances_and_sets_the_subgoal_ahead(tracker):
     t, topomap = tracker
     step = t.step(topomap.descriptors.vectors[3])
-    assert (step.m_raw, step.m, step.subgoal_index) == (3, 3, 4) and not step.jump
+    assert (step.m_raw, step.m, step.subgoal_index) == (3, 3, 3 + LocalizationConfig().lookahead_nodes) and not step.jump
     assert step.similarity == pytest.approx(1.0)
 
 

@@ -23,7 +23,7 @@ def _wall_scene(distance_to_face: float = 2.95) -> Scene:
 
 @pytest.fixture(scope="module")
 def wall_renderer():
-    return MujocoRenderer(_wall_scene(), RobotConfig(width_px=65, height_px=49, max_depth_m=10.0))
+    return MujocoRenderer(_wall_scene(), RobotConfig(width_px=65, height_px=49, max_depth_m=10.0, camera_pitch_down_deg=0.0))
 
 
 def test_depth_is_exact_planar_depth(wall_renderer):
@@ -44,7 +44,7 @@ def test_labels_follow_semantic_classes(wall_renderer):
 
 
 def test_turning_away_from_the_wall_sees_nothing_within_range():
-    renderer = MujocoRenderer(_wall_scene(), RobotConfig(width_px=32, height_px=24, max_depth_m=5.0))
+    renderer = MujocoRenderer(_wall_scene(), RobotConfig(width_px=32, height_px=24, max_depth_m=5.0, camera_pitch_down_deg=0.0))
     view = renderer.render(np.array([0.0, 0.0, np.pi]))
     assert np.isnan(view.depth[:10]).all()  # above the horizon: wall is behind, floor ends at 6 m > 5 m range
 
@@ -116,3 +116,16 @@ def test_unavailable_gl_backend_names_what_was_tried():
                          cwd=os.path.dirname(os.path.dirname(__file__)), timeout=300).stdout
     assert "MUJOCO_GL='glfw'" in out
     assert "tried MUJOCO_GL=egl: works" in out and "Set MUJOCO_GL=egl" in out
+
+
+def test_pitched_camera_depth_agrees_with_back_projection():
+    from egonav.geometry import depth_to_points_base
+
+    robot = RobotConfig(width_px=65, height_px=49, camera_pitch_down_deg=20.0)
+    view = MujocoRenderer(_wall_scene(), robot).render(np.zeros(3))
+    points = depth_to_points_base(view.depth, robot.camera(), robot.mount())
+    floor = view.labels == Semantic.FLOOR
+    wall = view.labels == Semantic.WALL
+    assert floor.sum() > 100 and wall.sum() > 100
+    np.testing.assert_allclose(points[floor][:, 2], 0.0, atol=2e-3)  # floor points lie on z = 0
+    np.testing.assert_allclose(points[wall][:, 0], 2.95, atol=2e-3)  # wall face at x = 2.95

@@ -159,6 +159,10 @@ STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
     ("prediction", "predictor", "map-poses"): "egonav.prediction.map_poses:MapPosePredictor",
     ("prediction", "predictor", "gnm"): "egonav.prediction.gnm:GnmPredictor",
     ("planner", "kind", "direct"): "egonav.planner.direct:pd_command",
+    ("perception", "segmenter", "ground-plane"): "egonav.perception.ground_plane:GroundPlaneSegmenter",
+    ("perception", "segmenter", "sim-labels"): "egonav.perception.sim_labels:SimLabelSegmenter",
+    ("perception", "segmenter", "onnx"): "egonav.perception.onnx_segmenter:OnnxSegmenter",
+    ("refinement", "enabled", True): "egonav.refinement:refine_waypoint",
 }
 
 _STAGE_SELECTORS: list[tuple[str, str]] = [

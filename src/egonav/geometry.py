@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -22,6 +23,7 @@ __all__ = [
     "PinholeCamera",
     "Pose2D",
     "depth_to_points_base",
+    "pixel_rays_base",
     "relative_poses",
     "wrap_angle",
 ]
@@ -135,6 +137,11 @@ class PinholeCamera:
     def vfov_rad(self) -> float:
         return 2.0 * math.atan((self.height / 2.0) / self.fy)
 
+    def subsampled(self, row_stride: int, col_stride: int) -> PinholeCamera:
+        """The camera of ``image[::row_stride, ::col_stride]`` (pixel (u, v) there is (u·cs, v·rs) here)."""
+        return PinholeCamera(len(range(0, self.width, col_stride)), len(range(0, self.height, row_stride)),
+                             self.fx / col_stride, self.fy / row_stride, self.cx / col_stride, self.cy / row_stride)
+
     def matrix(self) -> np.ndarray:
         """3×3 intrinsic matrix K."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
@@ -177,6 +184,18 @@ class CameraMount:
         return np.array([self.forward_m, 0.0, self.height_m])
 
 
+@lru_cache(maxsize=16)
+def pixel_rays_base(camera: PinholeCamera, mount: CameraMount) -> np.ndarray:
+    """(H·W, 3) float32: for each pixel (row-major), the base-frame vector that one metre of planar
+    depth moves along; a pixel's point is ``mount.base_t_optical() + depth · ray``. Cached per camera."""
+    u = (np.arange(camera.width, dtype=np.float64) - camera.cx) / camera.fx
+    v = (np.arange(camera.height, dtype=np.float64) - camera.cy) / camera.fy
+    optical = np.stack(np.broadcast_arrays(u[None, :], v[:, None], 1.0), axis=-1).reshape(-1, 3)
+    rays = (optical @ mount.base_R_optical().T).astype(np.float32)
+    rays.setflags(write=False)
+    return rays
+
+
 def depth_to_points_base(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount) -> np.ndarray:
     """Back-project a depth image into the base frame.
 
@@ -188,9 +207,12 @@ def depth_to_points_base(depth: np.ndarray, camera: PinholeCamera, mount: Camera
     Returns:
         H×W×3 float32 points (x forward, y left, z up, metres); NaN where depth is invalid.
     """
-    pts_optical = camera.unproject(depth)
-    rot = mount.base_R_optical().astype(np.float32)
-    return pts_optical @ rot.T + mount.base_t_optical().astype(np.float32)
+    depth = np.asarray(depth)
+    if depth.shape != (camera.height, camera.width):
+        raise ValueError(f"depth has shape {depth.shape}, camera expects ({camera.height}, {camera.width})")
+    rays = pixel_rays_base(camera, mount)
+    points = depth.astype(np.float32, copy=False).reshape(-1, 1) * rays + mount.base_t_optical().astype(np.float32)
+    return points.reshape(camera.height, camera.width, 3)
 
 
 @dataclass(frozen=True)

@@ -48,8 +48,10 @@ class LocalizationConfig(StageConfig):
         8, doc="nodes ahead of the last index searched; must exceed j_max so that a jump can be observed",
         source="our choice (2 j_max)", lo=1, hi=1000,
     )
-    lookahead_nodes: int = param(1, doc="subgoal = node this many steps ahead of the matched node on Γ",
-                                 source="PlaceNav default lookahead 1", lo=0, hi=50)
+    lookahead_nodes: int = param(
+        4, doc="subgoal = node this many steps ahead of the matched node on Γ",
+        source="our choice: 1 m at 0.25 m node spacing (PlaceNav's lookahead 1 is one node of about 1 m; "
+        "GNM was trained on goals 0.5-2.5 m ahead)", lo=0, hi=50)
     filtering: bool = param(True, doc="clamp m = max(m_raw, m_prev) and detect jumps > j_max",
                             source="paper section III-B")
     recovery: bool = param(True, doc="on a jump > j_max: backtrack, relocalize by sequence VPR, replan",

@@ -23,5 +23,18 @@ class PerceptionConfig(StageConfig):
                                      source="our choice", lo=0.005, hi=1.0)
     max_range_m: float = param(4.0, doc="depth beyond this is not used for the grid", unit="m",
                                source="our choice (usable range of indoor RGB-D cameras)", lo=0.1, hi=50.0)
-    floor_tolerance_m: float = param(0.05, doc="points within this height of the floor plane are floor", unit="m",
-                                     source="our choice", lo=0.0, lo_open=True, hi=1.0)
+    floor_tolerance_m: float = param(0.04, doc="points within this height of the floor plane are floor", unit="m",
+                                     source="reference sheet (max(3 cm, k z²)); our choice", lo=0.0, lo_open=True, hi=1.0)
+    max_normal_tilt_deg: float = param(20.0, doc="floor pixels' local normal must be within this of the plane's",
+                                       unit="deg", source="reference sheet (15-20°)", lo=1.0, hi=89.0)
+    ransac_iterations: int = param(64, doc="plane hypotheses tried around the mounting prior", source="our choice",
+                                   lo=1, hi=10000)
+    obstacle_min_height_m: float = param(0.05, doc="points higher than this above the floor are obstacles", unit="m",
+                                         source="our choice (above the floor tolerance)", lo=0.0, hi=2.0)
+    obstacle_max_height_m: float = param(1.0, doc="points higher than this are overhead and ignored", unit="m",
+                                         source="robot height + margin (LoCoBot 0.95 m)", lo=0.1, hi=5.0)
+    seed: int = param(0, doc="seed of the RANSAC sampling", source="our choice", lo=0, hi=2**31 - 1)
+    segmentation_stride: int = param(2, doc="the ground-plane segmenter works on every n-th row and column",
+                                     source="reference sheet (stride 4-8); our choice for 320×240", lo=1, hi=16)
+    grid_column_stride: int = param(2, doc="every n-th image column is projected into the grid (rows all)",
+                                    source="our choice (columns are 2 cm apart at 3 m, rows up to 12 cm)", lo=1, hi=16)

@@ -22,8 +22,10 @@ class RobotConfig(StageConfig):
                             source="LoCoBot with camera mast", lo=0.1, hi=2.5)
     camera_height_m: float = param(0.88, doc="optical centre above the floor", unit="m",
                                    source="DESIGN.md section 6 (LoCoBot)", lo=0.05, hi=2.5)
-    camera_pitch_down_deg: float = param(0.0, doc="camera pitch below the horizon", unit="deg", source="our choice",
-                                         lo=-45.0, hi=60.0)
+    camera_pitch_down_deg: float = param(
+        20.0, doc="camera pitch below the horizon", unit="deg",
+        source="our choice: the floor is seen from 0.57 m ahead (a level camera at 0.88 m first sees it at 1.17 m, "
+        "beyond most predicted waypoints)", lo=-45.0, hi=60.0)
     hfov_deg: float = param(90.0, doc="horizontal field of view of the RGB-D camera", unit="deg",
                             source="paper section IV (90° HFOV)", lo=10.0, hi=170.0)
     width_px: int = param(320, doc="image width", unit="px", source="our choice", lo=16, hi=4096)

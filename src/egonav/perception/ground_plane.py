@@ -1,0 +1,101 @@
+"""Weight-free traversability from depth alone: the floor plane near the mounting prior, refined by RANSAC.
+
+Steps: back-project valid depth into the base frame (camera mounting known); hypothesise planes from
+random point triples among points within 15 cm of the prior floor z = 0 whose normal is within 20° of up;
+keep the plane with most inliers (within the floor tolerance), refine it by least squares on its
+inliers; a pixel is traversable when its height above that plane is within the tolerance and its local
+normal (from depth gradients) is within ``max_normal_tilt_deg`` of the plane's. Confidence =
+exp(−½ (h / tol)²) × the normal term; 0 where depth is invalid. With too little floor in view, the
+prior plane z = 0 is used.
+
+Failure modes: low obstacles below the tolerance (cables, thresholds), negative obstacles (stairs down,
+holes: they appear only as missing floor), ramps and several floor levels, reflective or black floors
+and glass (missing or wrong depth), and overhangs such as table tops: the floor under a table is
+labelled traversable although the robot does not fit (the bird's-eye grid's height band catches the
+table top as an obstacle).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from egonav.geometry import CameraMount, PinholeCamera, depth_to_points_base
+from egonav.perception import PerceptionConfig
+from egonav.perception.base import Segmentation, check_rgbd
+
+__all__ = ["GroundPlaneSegmenter", "fit_floor_plane"]
+
+_PRIOR_BAND_M = 0.15
+_MIN_FLOOR_POINTS = 50
+_SCORING_POINTS = 800  # hypotheses are scored on a random subset of the candidate floor points
+
+
+def fit_floor_plane(points: np.ndarray, config: PerceptionConfig, rng: np.random.Generator) -> np.ndarray:
+    """(a, b, c) of the floor z = a·x + b·y + c from (N, 3) base-frame points; the prior (0, 0, 0) when too few."""
+    near = points[np.abs(points[:, 2]) < _PRIOR_BAND_M]
+    if len(near) < _MIN_FLOOR_POINTS:
+        return np.zeros(3)
+    tol = config.floor_tolerance_m
+    triples = near[rng.integers(0, len(near), (config.ransac_iterations, 3))]  # (I, 3, 3)
+    normal = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    ok = length > 1e-9
+    normal[ok] /= length[ok, None]
+    normal *= np.sign(normal[:, 2:3] + 1e-12)
+    ok &= normal[:, 2] > math.cos(math.radians(config.max_normal_tilt_deg))
+    best = np.zeros(3)
+    if ok.any():
+        n, p0 = normal[ok], triples[ok, 0]
+        offsets = -(n * p0).sum(axis=1)
+        scored = near[rng.integers(0, len(near), _SCORING_POINTS)] if len(near) > _SCORING_POINTS else near
+        k = int(np.argmax((np.abs(scored @ n.T + offsets) < tol).sum(axis=0)))
+        inliers = near[np.abs(near @ n[k] + offsets[k]) < tol]
+        if len(inliers) >= 3:
+            design = np.column_stack([inliers[:, 0], inliers[:, 1], np.ones(len(inliers))])
+            best = np.linalg.lstsq(design, inliers[:, 2], rcond=None)[0]
+    return best
+
+
+class GroundPlaneSegmenter:
+    """Depth-only floor segmentation (the default segmenter)."""
+
+    name = "ground-plane"
+
+    def __init__(self, camera: PinholeCamera, mount: CameraMount, config: PerceptionConfig | None = None) -> None:
+        self.camera, self.mount = camera, mount
+        self.config = config or PerceptionConfig()
+        self._rng = np.random.default_rng(self.config.seed)
+        self.threshold = 0.5
+
+    def segment(self, rgb: np.ndarray, depth: np.ndarray) -> Segmentation:
+        check_rgbd(rgb, depth)
+        c = self.config
+        stride = c.segmentation_stride
+        if depth.shape != (self.camera.height, self.camera.width):
+            raise ValueError(f"depth is {depth.shape}, the camera is {self.camera.height}×{self.camera.width}")
+        small = depth[::stride, ::stride]
+        small = np.where(np.isfinite(small) & (small > 0) & (small <= c.max_range_m), small, np.nan).astype(np.float32)
+        points = depth_to_points_base(small, self.camera.subsampled(stride, stride), self.mount)
+        valid = np.isfinite(points[..., 2])
+        plane = fit_floor_plane(points[valid], c, self._rng) if valid.any() else np.zeros(3)
+        height = points[..., 2] - (plane[0] * points[..., 0] + plane[1] * points[..., 1] + plane[2])
+        tol = c.floor_tolerance_m
+        # local normal from the cross product of the neighbours' differences along rows and columns
+        du = np.zeros_like(points)
+        dv = np.zeros_like(points)
+        du[:, 1:-1] = points[:, 2:] - points[:, :-2]
+        dv[1:-1] = points[2:] - points[:-2]
+        normal = np.cross(du, dv)
+        norm = np.linalg.norm(normal, axis=-1)
+        plane_normal = np.array([-plane[0], -plane[1], 1.0]) / math.sqrt(plane[0] ** 2 + plane[1] ** 2 + 1.0)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            cos_tilt = np.abs(normal @ plane_normal) / norm
+        cos_limit = math.cos(math.radians(c.max_normal_tilt_deg))
+        normal_term = np.clip((np.nan_to_num(cos_tilt, nan=1.0) - cos_limit) / (1.0 - cos_limit), 0.0, 1.0)
+        confidence = np.where(valid, np.exp(-0.5 * (height / tol) ** 2) * normal_term, 0.0).astype(np.float32)
+        h, w = depth.shape
+        full = np.repeat(np.repeat(confidence, stride, axis=0), stride, axis=1)[:h, :w]
+        full = np.where(np.isfinite(depth), np.clip(full, 0.0, 1.0), 0.0).astype(np.float32)
+        return Segmentation(full >= self.threshold, full)

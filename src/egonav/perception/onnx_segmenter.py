@@ -1,0 +1,60 @@
+"""A user's segmentation model through onnxruntime: ``(rgb, depth) → class logits`` plus a class → traversable map.
+
+The model takes ``rgb`` (1, 3, H, W) float32 (RGB order, ImageNet-normalised) and/or ``depth`` (1, 1, H, W)
+float32 metres (invalid = 0), by those input names, at the model's own input size (read from the file when static, else the
+frame size), and returns logits (1, C, h, w); they are upsampled bilinearly to the frame size. Confidence
+= the summed softmax probability of the traversable classes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from egonav.perception.base import Segmentation, check_rgbd
+
+__all__ = ["OnnxSegmenter"]
+
+_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
+_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
+
+
+class OnnxSegmenter:
+    name = "onnx"
+
+    def __init__(self, path: str | Path, traversable_classes: Sequence[int], threads: int = 2) -> None:
+        import onnxruntime as ort
+
+        if not Path(path).is_file():
+            raise ValueError(f"{path}: ONNX model file does not exist")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = threads
+        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.inputs = [i.name for i in self.session.get_inputs()]
+        if not self.inputs or not set(self.inputs) <= {"rgb", "depth"}:
+            raise ValueError(f"{path}: the model's inputs are {self.inputs}; expected 'rgb' and/or 'depth'")
+        shape = self.session.get_inputs()[0].shape
+        self.input_size = (shape[3], shape[2]) if all(isinstance(d, int) for d in shape[2:]) else None
+        self.traversable_classes = np.asarray(list(traversable_classes), dtype=np.int64)
+        self.threshold = 0.5
+
+    def segment(self, rgb: np.ndarray, depth: np.ndarray) -> Segmentation:
+        check_rgbd(rgb, depth)
+        h, w = depth.shape
+        size = self.input_size or (w, h)
+        rgb_in = np.asarray(Image.fromarray(rgb).resize(size, Image.BILINEAR), dtype=np.float32) / 255.0
+        depth_clean = np.nan_to_num(depth.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+        depth_in = np.asarray(Image.fromarray(depth_clean, mode="F").resize(size, Image.NEAREST), dtype=np.float32)
+        feeds = {"rgb": ((rgb_in - _MEAN) / _STD).transpose(2, 0, 1)[None], "depth": depth_in[None, None]}
+        logits = self.session.run(None, {name: feeds[name] for name in self.inputs})[0][0]
+        if self.traversable_classes.max(initial=0) >= logits.shape[0]:
+            raise ValueError(f"traversable class {self.traversable_classes.max()} is outside the model's {logits.shape[0]} classes")
+        up = np.stack([np.asarray(Image.fromarray(c.astype(np.float32), mode="F").resize((w, h), Image.BILINEAR))
+                       for c in logits])
+        prob = np.exp(up - up.max(axis=0, keepdims=True))
+        prob /= prob.sum(axis=0, keepdims=True)
+        confidence = prob[self.traversable_classes].sum(axis=0).astype(np.float32)
+        return Segmentation(confidence >= self.threshold, confidence, up.argmax(axis=0).astype(np.int64))
