@@ -114,9 +114,12 @@ def test_invalid_yaml_is_reported(tmp_path):
         load_config(path)
 
 
-def test_missing_stages_are_reported_when_used():
+def test_missing_stages_are_reported_when_used(monkeypatch):
+    from egonav import config as config_module
+
+    monkeypatch.setitem(config_module.STAGE_IMPLEMENTATIONS, ("refinement", "enabled", True), "egonav.nowhere:refine")
     missing = missing_stages(preset("egonav"))
-    assert "refinement" in missing and any(m.startswith("planner.kind") for m in missing)
+    assert "refinement" in missing
     with pytest.raises(StageNotImplementedError, match="refinement"):
         require_implemented(preset("egonav"), "preset 'egonav'")
     assert "refinement" not in missing_stages(preset("placenav"))
