@@ -163,6 +163,8 @@ STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
     ("perception", "segmenter", "sim-labels"): "egonav.perception.sim_labels:SimLabelSegmenter",
     ("perception", "segmenter", "onnx"): "egonav.perception.onnx_segmenter:OnnxSegmenter",
     ("refinement", "enabled", True): "egonav.refinement:refine_waypoint",
+    ("planner", "kind", "falco"): "egonav.planner.falco:FalcoPlanner",
+    ("modulation", "enabled", True): "egonav.planner.modulation:modulate",
 }
 
 _STAGE_SELECTORS: list[tuple[str, str]] = [

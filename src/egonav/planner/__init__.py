@@ -30,6 +30,44 @@ class PlannerConfig(StageConfig):
                                       source="our choice (LoCoBot-class robot)", lo=0.01, hi=10.0)
     robot_radius_m: float = param(0.18, doc="footprint radius used for the path clearance", unit="m",
                                   source="DESIGN.md section 6 (LoCoBot-like)", lo=0.01, hi=2.0)
+    clearance_margin_m: float = param(
+        0.10, doc="margin at S = 1 added to the robot radius (scaled by S): points this close to a path block it",
+        unit="m", source="our choice (Falco bakes 0.45 m × S into its table)", lo=0.0, hi=1.0)
+    cell_m: float = param(0.05, doc="cell size of the path lookup and of the 3-D voxel grid of the cloud", unit="m",
+                          source="Falco laserVoxelSize 0.05", lo=0.01, hi=0.5)
+    cloud_stride: int = param(2, doc="every n-th depth row and column becomes a cloud point",
+                              source="our choice (pixels 3.75 cm apart at 3 m, below the 5 cm voxel)", lo=1, hi=16)
+    min_height_m: float = param(0.05, doc="cloud points at or below this height are floor", unit="m",
+                                source="our choice (above depth noise on the floor)", lo=0.0, hi=1.0)
+    max_height_m: float = param(1.0, doc="cloud points above this height are overhead and ignored", unit="m",
+                                source="robot height + margin (LoCoBot 0.95 m)", lo=0.1, hi=5.0)
+    fov_margin_deg: float = param(3.0, doc="paths must stay this far inside the camera's horizontal field of view",
+                                  unit="deg", source="our choice", lo=0.0, hi=30.0)
+    blind_range_m: float = param(0.35, doc="path samples nearer than this are exempt from the field-of-view test",
+                                 unit="m", source="our choice (the footprint itself)", lo=0.0, hi=2.0)
+    goal_sigma_m: float = param(0.5, doc="width of the distance term of a path's goal likelihood", unit="m",
+                                source="our choice (the paper's 'endpoints closer to w*')", lo=0.01, hi=10.0)
+    direction_weight: float = param(0.02, doc="Falco's dirWeight: the direction factor is 0 at 50° off the goal",
+                                    unit="1/deg", source="Falco dirWeight 0.02", lo=0.001, hi=1.0)
+    hysteresis: float = param(0.2, doc="the group chosen last cycle scores this fraction higher (against flip-flopping)",
+                              source="our choice (Falco has none)", lo=0.0, hi=5.0)
+    scale_step: float = param(0.25, doc="retraction: S shrinks by this per level", source="Falco pathScaleStep 0.25",
+                              lo=0.01, hi=5.0)
+    horizon_step_m: float = param(0.5, doc="retraction: R shrinks by this per level once S is at its floor",
+                                  unit="m", source="Falco pathRangeStep 0.5", lo=0.05, hi=5.0)
+    retract_min_scale: float = param(0.5, doc="retraction: smallest S", source="our choice (Falco minPathScale 0.75)",
+                                     lo=0.05, hi=5.0)
+    retract_min_horizon_m: float = param(0.5, doc="retraction: smallest R", unit="m",
+                                         source="our choice (Falco minPathRange 1.0)", lo=0.05, hi=50.0)
+    lookahead_m: float = param(0.5, doc="path follower look-ahead distance", unit="m",
+                               source="Falco pathFollower lookAheadDis 0.5", lo=0.05, hi=5.0)
+    yaw_rate_gain: float = param(2.0, doc="path follower: ω = gain × heading error", unit="1/s",
+                                 source="our choice (Falco's 7.5 /s at 100 Hz is unstable at 5 Hz: gain × period < 1)",
+                                 lo=0.1, hi=20.0)
+    max_accel_mps2: float = param(0.5, doc="path follower acceleration limit", unit="m/s²",
+                                  source="our choice (LoCoBot-class base)", lo=0.05, hi=10.0)
+    slow_down_m: float = param(0.5, doc="path follower: speed falls linearly over this last part of the path", unit="m",
+                               source="Falco slowDwnDisThre 0.85 (indoor set 0.3)", lo=0.0, hi=5.0)
 
 
 @dataclass(frozen=True)

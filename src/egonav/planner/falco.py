@@ -1,0 +1,190 @@
+"""Per-cycle Falco planning: collision counting, goal-likelihood scoring, group selection, retraction.
+
+Each cycle, for the trajectory scale S, tolerance N, horizon R and the refined waypoint w* (base frame):
+
+1. obstacle points farther than R are ignored; the rest are counted per lookup cell;
+2. a path is blocked when at least N points lie within the clearance of it (one sparse product over the
+   occupied cells); the clearance is the robot's radius plus a margin × S, so a smaller S passes closer
+   to obstacles; paths that leave the camera's field of view are never free (unseen is not free);
+3. each free path gets a goal likelihood from its point at w*'s range (its end when w* is farther):
+   exp(−d² / 2σ²) for the distance d to w* (the paper's "closer to"; the reference has no distance term),
+   times Falco's direction factor (1 − (w·Δ)^¼)₊ for the angle Δ between the path's heading there and
+   the bearing of w* (the path's true tangent; the reference doubles the end bearing);
+4. groups score the sum of their free paths' likelihoods; the group chosen last cycle gets a
+   ``hysteresis`` bonus; the best (rotation, group) wins (first maximum, as the reference);
+5. nothing free: retract (S −= scale_step with R shrunk in proportion, then R −= horizon_step) and try
+   again; still nothing: status "blocked" and no path.
+
+A waypoint outside the field of view (behind the robot included) gives status "turn" (turn in place
+toward it, never drive into unseen space); one within 0.1 m gives "arrived"; a non-finite one "invalid".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from egonav.geometry import CameraMount, PinholeCamera, pixel_rays_base
+from egonav.planner import PlannerConfig
+from egonav.planner.library import (
+    NUM_GROUPS,
+    SAMPLE_DR,
+    START_LENGTH,
+    PathLookup,
+    library_paths,
+    path_lookup,
+    quantise_scale,
+)
+
+__all__ = ["FalcoPlanner", "PlanResult", "PlannerParams", "obstacle_cloud"]
+
+ARRIVAL_RADIUS_M = 0.1
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """S (trajectory scale), N (points that block a path), R (planning horizon, m), V (maximum speed, m/s)."""
+
+    scale: float
+    tolerance: int
+    horizon_m: float
+    speed_mps: float
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    """status: 'path', 'turn', 'arrived', 'blocked' or 'invalid'. path: (K, 2) base-frame polyline from the
+    origin (empty unless status is 'path'); params: the S, N, R, V actually used (after retraction);
+    levels: retraction levels tried; rotation_deg, group: the choice; free: (paths,) of the last level;
+    lookup: that level's lookup (for figures); group_scores: (rotations, 7)."""
+
+    status: str
+    path: np.ndarray
+    params: PlannerParams
+    levels: int
+    rotation_deg: float = float("nan")
+    group: int = -1
+    free: np.ndarray | None = None
+    lookup: PathLookup | None = None
+    group_scores: np.ndarray | None = None
+    reason: str = ""
+
+
+def obstacle_cloud(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount, config: PlannerConfig) -> np.ndarray:
+    """(M, 3) base-frame obstacle points from a depth image (every ``cloud_stride``-th row and column):
+    height band (min_height, max_height), within the default horizon R0, one point per occupied
+    ``cell_m`` voxel (the voxel's centre)."""
+    stride = config.cloud_stride
+    flat = np.asarray(depth, dtype=np.float32)[::stride, ::stride].ravel()
+    with np.errstate(invalid="ignore"):
+        index = np.flatnonzero(flat > 0)  # NaN compares False
+    rays = pixel_rays_base(camera.subsampled(stride, stride), mount)
+    points = flat[index, None] * rays[index] + mount.base_t_optical().astype(np.float32)
+    reach = config.horizon_r0_m
+    nxy = int(np.ceil(2 * reach / config.cell_m))
+    nz = int(np.ceil((config.max_height_m - config.min_height_m) / config.cell_m))
+    cells = np.floor((points - np.array([-reach, -reach, config.min_height_m], dtype=np.float32)) / config.cell_m)
+    inside = ((cells[:, 0] >= 0) & (cells[:, 0] < nxy) & (cells[:, 1] >= 0) & (cells[:, 1] < nxy)
+              & (points[:, 2] > config.min_height_m) & (points[:, 2] < config.max_height_m))
+    c = cells[inside].astype(np.int64)
+    occupied = np.zeros(nxy * nxy * nz, dtype=bool)  # a voxel bitmap: O(pixels) instead of a sort
+    occupied[(c[:, 0] * nxy + c[:, 1]) * nz + np.minimum(c[:, 2], nz - 1)] = True
+    keys = np.flatnonzero(occupied)
+    voxels = np.stack([keys // (nxy * nz), (keys // nz) % nxy, keys % nz], axis=1).astype(np.float32)
+    return (voxels + 0.5) * config.cell_m + np.array([-reach, -reach, config.min_height_m], dtype=np.float32)
+
+
+class FalcoPlanner:
+    """Plans one cycle at a time; keeps only the last choice (for hysteresis)."""
+
+    def __init__(self, config: PlannerConfig, hfov_deg: float) -> None:
+        self.config, self.hfov_deg = config, hfov_deg
+        self._last: tuple[float, int] | None = None
+        start, groups = library_paths()
+        first = np.array([np.flatnonzero(groups == g)[0] for g in range(NUM_GROUPS)])
+        self._start = start[first, : int(round(START_LENGTH / SAMPLE_DR)) + 1]  # (7, 101, 2) shared first metre
+
+    def reset(self) -> None:
+        self._last = None
+
+    def clearance_m(self, scale: float) -> float:
+        """The footprint radius plus the margin scaled by S (the reference scales its whole 0.45 m by S)."""
+        return self.config.robot_radius_m + self.config.clearance_margin_m * quantise_scale(scale)
+
+    def lookup(self, scale: float) -> PathLookup:
+        c = self.config
+        return path_lookup(scale, self.clearance_m(scale), c.cell_m, self.hfov_deg, c.fov_margin_deg, c.blind_range_m)
+
+    def plan(self, points: np.ndarray, waypoint: np.ndarray, params: PlannerParams) -> PlanResult:
+        """Plan toward ``waypoint`` (x, y[, θ]) through obstacle ``points`` (M, 2 or 3), base frame."""
+        wp = np.asarray(waypoint, dtype=float).ravel()[:2]
+        if wp.size != 2 or not np.isfinite(wp).all():
+            return PlanResult("invalid", np.zeros((0, 2)), params, 0, reason="waypoint is not finite")
+        rho = float(np.hypot(*wp))
+        if rho < ARRIVAL_RADIUS_M:
+            return PlanResult("arrived", np.zeros((0, 2)), params, 0, reason="waypoint reached")
+        bearing = math.degrees(math.atan2(wp[1], wp[0]))
+        if abs(bearing) > self.hfov_deg / 2.0 - self.config.fov_margin_deg:
+            return PlanResult("turn", np.zeros((0, 2)), params, 0,
+                              reason=f"waypoint at {bearing:.0f}° is outside the camera's view: turn toward it")
+        pts = np.asarray(points, dtype=float)
+        pts = pts.reshape(-1, pts.shape[-1])[:, :2] if pts.size else np.zeros((0, 2))
+        pts = pts[np.isfinite(pts).all(axis=1)]  # NaN points are dropped
+        dist = np.hypot(pts[:, 0], pts[:, 1])
+        scale, horizon = params.scale, params.horizon_m
+        c = self.config
+        level = 0
+        while True:
+            level += 1
+            result = self._plan_level(pts[dist < horizon], wp, rho, bearing, scale, horizon, params, level)
+            if result is not None:
+                return result
+            if scale >= c.retract_min_scale + c.scale_step - 1e-9:
+                horizon *= (scale - c.scale_step) / scale
+                scale -= c.scale_step
+            else:
+                horizon -= c.horizon_step_m
+            if horizon < c.retract_min_horizon_m - 1e-9:
+                self._last = None
+                return PlanResult("blocked", np.zeros((0, 2)), PlannerParams(scale, params.tolerance, horizon,
+                                  params.speed_mps), level, reason="every path is blocked at every retraction level")
+
+    def _plan_level(self, pts: np.ndarray, wp: np.ndarray, rho: float, bearing: float, scale: float, horizon: float,
+                    params: PlannerParams, level: int) -> PlanResult | None:
+        c = self.config
+        lookup = self.lookup(scale)
+        grid = lookup.grid
+        i = np.floor((pts[:, 0] - grid.x_min) / grid.resolution_m).astype(np.int64)
+        j = np.floor((pts[:, 1] - grid.y_min) / grid.resolution_m).astype(np.int64)
+        inside = (i >= 0) & (i < grid.rows) & (j >= 0) & (j < grid.cols)
+        cells, counts = np.unique(i[inside] * grid.cols + j[inside], return_counts=True)
+        blocked = lookup.path_cells[:, cells] @ counts.astype(np.float32) if len(cells) else np.zeros(len(lookup.group))
+        free = (np.asarray(blocked).ravel() < params.tolerance) & lookup.in_view
+        k = min(int(np.searchsorted(lookup.ranges, min(rho, lookup.ranges[-1]))), len(lookup.ranges) - 1)
+        at_goal_range = lookup.samples[:, k]
+        d2 = ((at_goal_range - wp) ** 2).sum(axis=1)
+        delta = np.abs((lookup.heading_deg[:, k] - bearing + 180.0) % 360.0 - 180.0)
+        direction = np.clip(1.0 - (c.direction_weight * delta) ** 0.25, 0.0, None)
+        likelihood = np.where(free, np.exp(-d2 / (2.0 * c.goal_sigma_m**2)) * direction, 0.0)
+        rot_index = np.repeat(np.arange(len(lookup.rotations_deg)), len(lookup.group) // len(lookup.rotations_deg))
+        scores = np.zeros((len(lookup.rotations_deg), NUM_GROUPS))
+        np.add.at(scores, (rot_index, lookup.group), likelihood)
+        if self._last is not None:
+            rot, grp = self._last
+            hit = np.flatnonzero(np.isclose(lookup.rotations_deg, rot))
+            if len(hit):
+                scores[hit[0], grp] *= 1.0 + c.hysteresis
+        best = int(np.argmax(scores))
+        if scores.flat[best] <= 0.0:
+            return None
+        r_idx, group = divmod(best, NUM_GROUPS)
+        rotation = float(lookup.rotations_deg[r_idx])
+        self._last = (rotation, group)
+        path = self._start[group] * scale
+        a = math.radians(rotation)
+        path = path @ np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+        keep = np.hypot(path[:, 0], path[:, 1]) <= min(horizon, rho) + 1e-9
+        return PlanResult("path", path[keep], PlannerParams(scale, params.tolerance, horizon, params.speed_mps), level,
+                          rotation, group, free, lookup, scores)

@@ -1,0 +1,56 @@
+"""Path follower: the planned path → (v, ω) with look-ahead, heading gain, speed and acceleration limits.
+
+The look-ahead point is the first path point at least ``lookahead_m`` away (the last one otherwise);
+ω = gain × heading error, clipped to the yaw-rate limit; the target speed is V × max(0, cos err)²
+(turning before driving, smoothly; the reference only accelerates within 5.7°), reduced linearly over
+the last ``slow_down_m`` of the path, and reached at most ``max_accel`` per second. Status 'turn' turns
+in place toward the waypoint; 'arrived', 'blocked', 'invalid' or an empty path stop (v decays within the
+acceleration limit, ω = 0).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from egonav.observation import Command
+from egonav.planner import PlannerConfig
+from egonav.planner.falco import PlanResult
+
+__all__ = ["PathFollower"]
+
+
+class PathFollower:
+    """Keeps the last commanded speed for the acceleration limit."""
+
+    def __init__(self, config: PlannerConfig, control_period_s: float) -> None:
+        self.config, self.dt = config, control_period_s
+        self.v = 0.0
+
+    def reset(self) -> None:
+        self.v = 0.0
+
+    def _ramp(self, target: float) -> float:
+        step = self.config.max_accel_mps2 * self.dt
+        self.v = float(np.clip(target, self.v - step, self.v + step))
+        return self.v
+
+    def command(self, plan: PlanResult, waypoint: np.ndarray) -> Command:
+        c = self.config
+        if plan.status == "turn":
+            bearing = math.atan2(float(waypoint[1]), float(waypoint[0]))
+            self._ramp(0.0)
+            return Command(self.v, float(np.clip(c.yaw_rate_gain * bearing, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
+        if plan.status != "path" or len(plan.path) < 2:
+            return Command(self._ramp(0.0), 0.0)
+        path = plan.path
+        dist = np.hypot(path[:, 0], path[:, 1])
+        ahead = np.flatnonzero(dist >= c.lookahead_m)
+        target = path[ahead[0]] if len(ahead) else path[-1]
+        err = math.atan2(float(target[1]), float(target[0]))
+        omega = float(np.clip(c.yaw_rate_gain * err, -c.max_yaw_rate_radps, c.max_yaw_rate_radps))
+        remaining = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+        slow = min(1.0, remaining / c.slow_down_m) if c.slow_down_m > 0 else 1.0
+        speed = plan.params.speed_mps * max(0.0, math.cos(err)) ** 2 * slow
+        return Command(self._ramp(speed), omega)

@@ -1,0 +1,159 @@
+import math
+
+import numpy as np
+import pytest
+
+from egonav.planner import ModulationConfig, PlannerConfig
+from egonav.planner.falco import FalcoPlanner, PlannerParams, obstacle_cloud
+from egonav.planner.follower import PathFollower
+from egonav.planner.library import NUM_PATHS, library_paths
+from egonav.planner.modulation import default_params, modulate, modulation_factors
+
+CFG = PlannerConfig()
+DEFAULT = default_params(CFG)
+
+
+def _wall(x0, x1, y0, y1, step=0.05, heights=(0.1, 0.3, 0.5, 0.7)):
+    """Points on a vertical wall segment, one column every ``step`` with a few heights (like voxels)."""
+    n = max(2, int(round(max(abs(x1 - x0), abs(y1 - y0)) / step)) + 1)
+    xs, ys = np.linspace(x0, x1, n), np.linspace(y0, y1, n)
+    return np.array([(x, y, z) for x, y in zip(xs, ys) for z in heights])
+
+
+def _min_distance(path: np.ndarray, points: np.ndarray) -> float:
+    seg_a, seg_b = path[:-1], path[1:]
+    d = seg_b - seg_a
+    t = np.clip(((points[:, None, :2] - seg_a) * d).sum(-1) / np.maximum((d * d).sum(-1), 1e-12), 0, 1)
+    closest = seg_a + t[..., None] * d
+    return float(np.linalg.norm(points[:, None, :2] - closest, axis=-1).min())
+
+
+def test_library_matches_the_reference_construction():
+    paths, groups = library_paths()
+    assert paths.shape == (NUM_PATHS, 301, 2) and np.bincount(groups).tolist() == [49] * 7
+    end_bearing = np.degrees(np.arctan2(paths[:, -1, 1], paths[:, -1, 0]))
+    assert end_bearing.max() == pytest.approx(55.96, abs=0.02)
+    # the first metre is shared by the group and straight in θ: θ(1) = shift1
+    np.testing.assert_allclose(np.degrees(np.arctan2(paths[::49, 100, 1], paths[::49, 100, 0])), np.arange(-27, 28, 9),
+                               atol=1e-9)
+    assert np.allclose(paths[0, :101], paths[48, :101])
+
+
+def test_in_a_corridor_the_path_stays_between_the_walls():
+    walls = np.r_[_wall(0, 4, 0.8, 0.8), _wall(0, 4, -0.8, -0.8)]
+    plan = FalcoPlanner(CFG, 90.0).plan(walls, np.array([3.0, 0.2]), DEFAULT)
+    assert plan.status == "path"
+    assert np.abs(plan.path[:, 1]).max() < 0.8 - CFG.robot_radius_m
+    assert plan.path[-1, 0] > 0.9
+
+
+def _doorway(half_width=0.275):
+    """A wall across the way at x = 1.5 with a gap whose edges are at y = ±half_width."""
+    return np.r_[_wall(1.5, 1.5, half_width, 2.5), _wall(1.5, 1.5, -half_width, -2.5)]
+
+
+def test_a_narrow_doorway_opens_only_under_modulation_and_the_speed_drops():
+    door = _doorway()  # gap 0.55 m: wider than the robot (0.36 m), narrower than 2 × the default clearance (0.56 m)
+    goal = np.array([2.5, 0.0])
+    planner = FalcoPlanner(CFG, 90.0)
+    fixed = planner.plan(door, goal, DEFAULT)
+    assert fixed.status != "path" or fixed.path[:, 0].max() < 1.5 - CFG.robot_radius_m  # cannot pass at S0
+    params, g_c, g_d = modulate(0.1, 0.0, 0.8, CFG, ModulationConfig())  # a waypoint 0.1 m from obstacles
+    assert g_c == pytest.approx(0.875) and g_d == 0.0
+    assert params.scale < CFG.scale_s0 and params.tolerance > CFG.tolerance_n0
+    assert params.speed_mps < CFG.speed_v0_mps
+    planner.reset()
+    modulated = planner.plan(door, goal, params)
+    assert modulated.status == "path" and modulated.levels == 1
+    np.testing.assert_allclose(modulated.path[:, 1], 0.0, atol=0.05)  # straight through the gap
+
+
+def test_modulation_equations_hand_values():
+    m, p = ModulationConfig(), PlannerConfig()
+    assert modulation_factors(0.8, 0.0, 0.8, 0.5) == (0.0, 0.0)
+    assert modulation_factors(0.4, 0.25, 0.8, 0.5) == (0.5, 0.5)
+    assert modulation_factors(0.0, 9.0, 0.8, 0.5) == (1.0, 1.0)
+    params, _, _ = modulate(0.4, 0.25, 0.8, p, m)
+    assert params.scale == pytest.approx(p.scale_s0 - 0.5 * (p.scale_s0 - m.scale_min))
+    assert params.tolerance == round(p.tolerance_n0 + 0.5 * (m.tolerance_max - p.tolerance_n0))
+    assert params.horizon_m == pytest.approx(p.horizon_r0_m - 0.5 * (p.horizon_r0_m - m.horizon_min_m))
+    assert params.speed_mps == pytest.approx(p.speed_v0_mps - 0.5 * (p.speed_v0_mps - m.speed_min_mps))
+    fixed, _, _ = modulate(0.1, 1.0, 0.8, p, ModulationConfig(enabled=False))
+    assert fixed == default_params(p)
+
+
+def test_wall_ahead_and_goal_behind_turns_instead_of_entering_unseen_space():
+    wall = _wall(1.0, 1.0, -2.0, 2.0)
+    planner = FalcoPlanner(CFG, 90.0)
+    behind = planner.plan(wall, np.array([-2.0, 0.5]), DEFAULT)
+    assert behind.status == "turn" and len(behind.path) == 0
+    command = PathFollower(CFG, 0.2).command(behind, np.array([-2.0, 0.5]))
+    assert command.v_mps == 0.0 and command.omega_radps > 0  # turns left, toward the goal
+    beyond = planner.plan(wall, np.array([3.0, 0.0]), DEFAULT)  # straight through the wall
+    assert beyond.status in ("path", "blocked")
+    if beyond.status == "path":  # whatever it picks stays in view and off the wall
+        assert _min_distance(beyond.path, wall) > CFG.robot_radius_m
+        bearings = np.degrees(np.arctan2(beyond.path[1:, 1], beyond.path[1:, 0]))
+        assert np.abs(bearings).max() <= 45.0
+
+
+def test_edge_cases_are_safe():
+    planner = FalcoPlanner(CFG, 90.0)
+    empty = planner.plan(np.zeros((0, 3)), np.array([2.0, 0.0]), DEFAULT)
+    assert empty.status == "path" and empty.rotation_deg == 0.0
+    nan_points = np.array([[np.nan, 0.0, 0.3], [1.0, np.inf, 0.3]])
+    assert planner.plan(nan_points, np.array([2.0, 0.0]), DEFAULT).status == "path"
+    assert planner.plan(np.zeros((0, 3)), np.array([0.02, 0.0]), DEFAULT).status == "arrived"
+    assert planner.plan(np.zeros((0, 3)), np.array([np.nan, 0.0]), DEFAULT).status == "invalid"
+    everywhere = np.array([(x, y, 0.3) for x in np.arange(0.3, 3.5, 0.05) for y in np.arange(-3, 3, 0.05)])
+    blocked = planner.plan(everywhere, np.array([2.0, 0.0]), DEFAULT)
+    assert blocked.status == "blocked" and blocked.levels > 1 and "blocked" in blocked.reason
+    follower = PathFollower(CFG, 0.2)
+    follower.v = 0.4
+    stop = follower.command(blocked, np.array([2.0, 0.0]))
+    assert stop.omega_radps == 0.0 and stop.v_mps == pytest.approx(0.4 - CFG.max_accel_mps2 * 0.2)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_never_a_path_it_found_blocked(seed):
+    """With N = 1 no obstacle point may lie within the clearance of the chosen segment (up to one cell)."""
+    rng = np.random.default_rng(seed)
+    points = np.column_stack([rng.uniform(0.4, 3.5, 60), rng.uniform(-2.5, 2.5, 60), np.full(60, 0.3)])
+    planner = FalcoPlanner(CFG, 90.0)
+    params = PlannerParams(1.0, 1, 3.0, 0.5)
+    plan = planner.plan(points, np.array([2.5, rng.uniform(-1, 1)]), params)
+    if plan.status == "path":
+        near = points[np.hypot(points[:, 0], points[:, 1]) < plan.params.horizon_m]
+        clearance = planner.clearance_m(plan.params.scale)
+        if len(near):
+            assert _min_distance(plan.path, near) > clearance - CFG.cell_m * math.sqrt(2)
+
+
+def test_hysteresis_keeps_the_last_group_on_a_near_tie():
+    planner = FalcoPlanner(CFG, 90.0)
+    first = planner.plan(np.zeros((0, 3)), np.array([2.0, 0.05]), DEFAULT)
+    again = planner.plan(np.zeros((0, 3)), np.array([2.0, -0.05]), DEFAULT)  # the mirror image: a tie without memory
+    assert (again.rotation_deg, again.group) == (first.rotation_deg, first.group)
+
+
+def test_follower_turns_then_drives_within_limits():
+    planner = FalcoPlanner(CFG, 90.0)
+    plan = planner.plan(np.zeros((0, 3)), np.array([2.0, 0.8]), DEFAULT)
+    follower = PathFollower(CFG, 0.2)
+    commands = [follower.command(plan, np.array([2.0, 0.8])) for _ in range(10)]
+    assert all(0 <= c.v_mps <= DEFAULT.speed_mps + 1e-9 for c in commands)
+    assert all(abs(b.v_mps - a.v_mps) <= CFG.max_accel_mps2 * 0.2 + 1e-9 for a, b in zip(commands, commands[1:]))
+    assert commands[0].omega_radps > 0 and abs(commands[0].omega_radps) <= CFG.max_yaw_rate_radps
+
+
+def test_obstacle_cloud_drops_floor_and_ceiling_and_voxelises():
+    from egonav.geometry import CameraMount, PinholeCamera
+
+    camera = PinholeCamera.from_fov(64, 48, 90.0)
+    mount = CameraMount(height_m=0.88, pitch_down_deg=0.0)
+    depth = np.full((48, 64), 2.0, np.float32)  # a wall 2 m ahead, floor to ceiling in view
+    cloud = obstacle_cloud(depth, camera, mount, CFG)
+    assert (cloud[:, 2] > CFG.min_height_m).all() and (cloud[:, 2] < CFG.max_height_m + CFG.cell_m).all()
+    assert np.allclose(cloud[:, 0], 2.025, atol=0.03)
+    assert len(np.unique(np.floor(cloud / CFG.cell_m), axis=0)) == len(cloud)  # one point per voxel
+    assert len(obstacle_cloud(np.full((48, 64), np.nan, np.float32), camera, mount, CFG)) == 0
