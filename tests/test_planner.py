@@ -112,6 +112,8 @@ def test_edge_cases_are_safe():
     follower.v = 0.4
     stop = follower.command(blocked, np.array([2.0, 0.0]))
     assert stop.omega_radps == 0.0 and stop.v_mps == pytest.approx(0.4 - CFG.max_accel_mps2 * 0.2)
+    turn = follower.command(blocked, np.array([1.0, -1.0]))  # blocked but the waypoint is to the right
+    assert turn.omega_radps < 0
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -184,6 +184,82 @@ def export_gnm(checkpoint: Path, out_file: Path) -> None:
     click.echo(f"wrote {out_file}; onnxruntime vs torch on a random input: max |difference| {gap:.2e}")
 
 
+def _csv(value: str) -> list[str]:
+    return [v.strip() for v in value.split(",") if v.strip()]
+
+
+@main.command("bench")
+@click.option("--presets", default="placenav,placenav-falco,egonav", show_default=True, help="Comma-separated presets.")
+@click.option("--levels", default="short,medium,long", show_default=True, help="Comma-separated distance levels.")
+@click.option("--episodes", type=click.IntRange(min=1), default=30, show_default=True,
+              help="Episodes per level: the first N seeds of the list.")
+@click.option("--seeds", default=None, help="Comma-separated episode seeds (default: the published list 0..29).")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--resume", is_flag=True, help="Skip the episodes already in OUT/results.jsonl.")
+@click.option("--dynamic", is_flag=True, help="Two people cross the route.")
+@click.option("--lighting-shift", is_flag=True, help="Navigate under the shifted lighting (maps keep the default).")
+@click.option("--predictor", default="default", show_default=True, help="default | gnm:PATH | gnm-onnx:PATH")
+@click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
+def bench(presets: str, levels: str, episodes: int, seeds: str | None, workers: int, out_dir: Path, resume: bool,
+          dynamic: bool, lighting_shift: bool, predictor: str, success_radius: float) -> None:
+    """Run presets on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
+    from egonav.bench.report import write_reports
+    from egonav.bench.runner import EpisodeSpec, RunOptions, read_results, run_benchmark
+    from egonav.sim.episodes import LEVELS, PUBLISHED_SEEDS
+
+    preset_list, level_list = _csv(presets), _csv(levels)
+    for p in preset_list:
+        if p not in PRESETS:
+            _fail(f"unknown preset {p!r}; allowed: {', '.join(PRESETS)}")
+    for lv in level_list:
+        if lv not in LEVELS:
+            _fail(f"unknown level {lv!r}; allowed: {', '.join(LEVELS)}")
+    try:
+        seed_list = [int(x) for x in _csv(seeds)] if seeds else None
+    except ValueError:
+        _fail(f"--seeds must be comma-separated integers, got {seeds!r}")
+    specs = [EpisodeSpec(p, lv, sd) for p in preset_list for lv in level_list
+             for sd in (seed_list or list(PUBLISHED_SEEDS[lv]))[:episodes]]
+    options = RunOptions(predictor=predictor, success_radius_m=success_radius, dynamic=dynamic,
+                         lighting_shift=lighting_shift, cache_dir=str(out_dir / "cache"))
+    try:
+        run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, resume=resume)
+    except FileExistsError as err:
+        _fail(str(err))
+    click.echo(write_reports(read_results(out_dir / "results.jsonl"), out_dir))
+
+
+@main.command("report")
+@click.argument("run_dir", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--plots/--no-plots", default=True, show_default=True, help="Top-down trajectory plot per episode.")
+def report(run_dir: Path, plots: bool) -> None:
+    """Regenerate the tables (and trajectory plots) of a benchmark run from its JSON lines."""
+    from egonav.bench.report import write_reports
+    from egonav.bench.runner import read_results
+
+    records = read_results(run_dir / "results.jsonl")
+    if not records:
+        _fail(f"{run_dir / 'results.jsonl'} holds no results")
+    click.echo(write_reports(records, run_dir))
+    if plots:
+        from egonav.bench.plots import save_episode_plots
+
+        count = save_episode_plots(records, run_dir)
+        click.echo(f"wrote {count} trajectory plots to {run_dir / 'plots'}")
+
+
+@main.command("demo")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("demo-output"),
+              show_default=True)
+@click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default="egonav", show_default=True)
+def demo(out_dir: Path, preset_name: str) -> None:
+    """The main job: build a scene, collect its map, run one medium episode, print SR/SPL and latency, plot."""
+    from egonav.bench.demo import run_demo
+
+    run_demo(out_dir, preset_name, echo=click.echo)
+
+
 @main.group("config")
 def config_group() -> None:
     """Show configurations and presets."""

@@ -155,6 +155,7 @@ STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
     ("vpr", "backend", "thumbnail"): "egonav.vpr.classical:ThumbnailBackend",
     ("vpr", "backend", "mixvpr"): "egonav.vpr.mixvpr:MixVprBackend",
     ("localization", "retrieval", "window"): "egonav.localization:PathTracker",
+    ("localization", "retrieval", "sequential"): "egonav.agent:GNM_RADIUS",
     ("localization", "recovery", True): "egonav.localization:Recovery",
     ("prediction", "predictor", "map-poses"): "egonav.prediction.map_poses:MapPosePredictor",
     ("prediction", "predictor", "gnm"): "egonav.prediction.gnm:GnmPredictor",

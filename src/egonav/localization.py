@@ -30,6 +30,7 @@ __all__ = [
     "SequenceLocalizer",
     "SequenceMatch",
     "TrackStep",
+    "views_along",
 ]
 
 
@@ -72,8 +73,9 @@ class LocalizationConfig(StageConfig):
     )
     sequence_exclusion_hops: int = param(8, doc="nodes this close (hops) to the best match do not count as 'elsewhere'",
                                          source="SeqLoc design w_excl ≈ 2 j_max", lo=1, hi=100)
-    max_sequence_keyframes: int = param(20, doc="keyframes are added up to this many while the match is ambiguous",
-                                        source="SeqLoc design (5 → 10 → 20)", lo=1, hi=200)
+    max_sequence_keyframes: int = param(10, doc="keyframes are added up to this many while the match is ambiguous",
+                                        source="SeqLoc design (5 → 10 → 20); our cap: 10, i.e. ≤ 1.25 m of creeping",
+                                        lo=1, hi=200)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -97,6 +99,7 @@ class TrackStep:
     m_raw: int
     m: int
     matched_node: int
+    matched_view: int
     subgoal_index: int
     subgoal_node: int
     similarity: float
@@ -104,10 +107,30 @@ class TrackStep:
     reached_goal: bool
 
 
-class PathTracker:
-    """Window matching along Γ with the paper's clamp and jump detection."""
+def views_along(topomap: TopoMap, path: np.ndarray, tolerance_rad: float = np.pi / 2) -> list[np.ndarray]:
+    """For each node of Γ, its views recorded facing along Γ (within ±90° of the bearing to the next
+    node; the last node uses the bearing from the previous one); all its views when none does."""
+    out = []
+    xy = topomap.poses[:, :2]
+    for i, node in enumerate(path):
+        a, b = (node, path[i + 1]) if i + 1 < len(path) else (path[i - 1], node) if len(path) > 1 else (node, node)
+        views = np.array(topomap.views_of(int(node)), dtype=np.int64)
+        if a == b:
+            out.append(views)
+            continue
+        bearing = np.arctan2(*(xy[b] - xy[a])[::-1])
+        yaws = np.array([topomap.views[v].yaw for v in views])
+        facing = views[np.abs((yaws - bearing + np.pi) % (2 * np.pi) - np.pi) <= tolerance_rad]
+        out.append(facing if len(facing) else views)
+    return out
 
-    def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, start_index: int = 0) -> None:
+
+class PathTracker:
+    """Window matching along Γ with the paper's clamp and jump detection. With ``path_views`` a node is
+    matched only by its views recorded facing along Γ (see :func:`views_along`)."""
+
+    def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, start_index: int = 0,
+                 path_views: list[np.ndarray] | None = None) -> None:
         path = np.asarray(path, dtype=np.int64)
         if path.ndim != 1 or len(path) == 0:
             raise ValueError("the path Γ must be a non-empty 1-D array of node ids")
@@ -116,7 +139,9 @@ class PathTracker:
         if not 0 <= start_index < len(path):
             raise ValueError(f"start index {start_index} is outside the path of {len(path)} nodes")
         self.path, self.nodes, self.config = path, nodes, config
+        self.path_views = path_views
         self.m = int(start_index)
+        self._pending = 0.0  # motion (node spacings) not yet reflected in the index
 
     @property
     def goal_index(self) -> int:
@@ -127,18 +152,31 @@ class PathTracker:
         c = self.config
         return max(self.m - c.window_behind_nodes, 0), min(self.m + c.window_ahead_nodes, self.goal_index)
 
-    def step(self, descriptor: np.ndarray) -> TrackStep:
-        """Match one query descriptor and advance the index."""
+    def step(self, descriptor: np.ndarray, advance_nodes: float = 0.0) -> TrackStep:
+        """Match one query descriptor and advance the index.
+
+        ``advance_nodes`` is the motion since the last cycle in node spacings (the commanded forward
+        speed × period / spacing); the jump test allows for the motion accumulated since the index last
+        moved (at most j_max more nodes), so a match that lagged behind and catches up is not taken for a
+        spurious jump.
+        """
         c = self.config
+        self._pending += max(advance_nodes, 0.0)
         lo, hi = self.window()
-        sims = self.nodes.similarity_of(descriptor, self.path[lo:hi + 1])
+        if self.path_views is not None:
+            sims, views = self.nodes.similarity_of_views(descriptor, self.path_views[lo:hi + 1])
+        else:
+            sims, views = self.nodes.similarity_of(descriptor, self.path[lo:hi + 1])
         m_raw = lo + int(np.argmax(sims))
-        jump = c.filtering and m_raw - self.m > c.j_max
+        jump = c.filtering and m_raw - (self.m + min(int(self._pending), c.j_max)) > c.j_max
         if not jump:
+            previous = self.m
             self.m = max(m_raw, self.m) if c.filtering else m_raw
+            if self.m != previous:
+                self._pending = max(self._pending - (self.m - previous), 0.0)
         sub = min(self.m + c.lookahead_nodes, self.goal_index)
-        return TrackStep(m_raw, self.m, int(self.path[self.m]), sub, int(self.path[sub]), float(sims[m_raw - lo]),
-                         bool(jump), self.m == self.goal_index)
+        return TrackStep(m_raw, self.m, int(self.path[self.m]), int(views[self.m - lo]), sub, int(self.path[sub]),
+                         float(sims[m_raw - lo]), bool(jump), self.m == self.goal_index)
 
 
 # ----------------------------------------------------------------------------------- sequence matching
@@ -234,7 +272,8 @@ class Recovery:
     switches to BACKTRACKING: each cycle replays the newest buffered command negated, and the view is
     kept as a keyframe whenever the replayed motion has covered one node spacing. When the buffer is
     empty, RELOCALIZING matches the keyframes against the whole map; an ambiguous match creeps forward
-    slowly collecting more keyframes (up to ``max_sequence_keyframes``). Success returns to TRACKING with
+    slowly collecting more keyframes (up to ``max_sequence_keyframes``; the agent checks that the way ahead is
+free and calls :meth:`abandon` otherwise). Success returns to TRACKING with
     the recovered node; a try that ends ambiguous counts against ``max_recovery_tries``, after which the
     phase is FAILED and the agent stops.
     """
@@ -265,6 +304,12 @@ class Recovery:
         self.tries += 1
         self.phase = RecoveryPhase.BACKTRACKING
         self._keyframes, self._travel, self._target = [], 0.0, self.config.sequence_keyframes
+
+    def abandon(self) -> RecoveryStep:
+        """The current try cannot go on (the way ahead is blocked): begin the next try, or fail."""
+        self.phase = RecoveryPhase.TRACKING
+        self.start()
+        return RecoveryStep(self.phase, Command.stop())
 
     def step(self, descriptor: np.ndarray) -> RecoveryStep:
         """Advance the machine with the current view's descriptor."""

@@ -20,6 +20,8 @@ from egonav.planner.falco import PlanResult
 
 __all__ = ["PathFollower"]
 
+BLOCKED_TURN_RAD = math.radians(10.0)
+
 
 class PathFollower:
     """Keeps the last commanded speed for the acceleration limit."""
@@ -38,8 +40,9 @@ class PathFollower:
 
     def command(self, plan: PlanResult, waypoint: np.ndarray) -> Command:
         c = self.config
-        if plan.status == "turn":
-            bearing = math.atan2(float(waypoint[1]), float(waypoint[0]))
+        bearing = math.atan2(float(waypoint[1]), float(waypoint[0])) if np.isfinite(waypoint[:2]).all() else 0.0
+        turn = plan.status == "turn" or (plan.status == "blocked" and abs(bearing) > BLOCKED_TURN_RAD)
+        if turn:  # a disc turning in place sweeps no new space: always safe
             self._ramp(0.0)
             return Command(self.v, float(np.clip(c.yaw_rate_gain * bearing, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
         if plan.status != "path" or len(plan.path) < 2:

@@ -32,7 +32,7 @@ NUM_PATHS = NUM_GROUPS * PATHS_PER_GROUP
 LIBRARY_LENGTH = 3.0  # library units (m at S = 1)
 SAMPLE_DR = 0.01
 START_LENGTH = 1.0
-SCALE_QUANTUM = 0.05
+SCALE_QUANTUM = 0.1
 
 
 @lru_cache(maxsize=1)

@@ -14,12 +14,13 @@ __all__ = ["SubgoalQuery", "WaypointPrediction", "WaypointPredictor"]
 
 @dataclass(frozen=True, eq=False)
 class SubgoalQuery:
-    """What the predictor is asked: the subgoal image, and the stored map poses of the matched and the
-    subgoal node (world frame; learned predictors use only the image)."""
+    """What the predictor is asked: the subgoal image, the stored map poses of the matched and the
+    subgoal node (world frame; learned predictors use only the image), and the matched view's image."""
 
     image: np.ndarray
     matched_pose: Pose2D
     subgoal_pose: Pose2D
+    matched_image: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)

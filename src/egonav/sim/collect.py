@@ -1,8 +1,10 @@
 """Map collection: a tour through the scene's rooms, recorded every node spacing into a TopoMap.
 
-The tour visits every room along free-space shortest paths that keep to the middle of passages, then
-returns to the first room through some of them, so the recorded sequence revisits places and the
-map becomes a graph rather than a chain.
+The tour visits every room (greedily, nearest next) along free-space shortest paths that keep to the
+middle of passages, then drives back the same way to the first room, so every place is recorded in both
+directions; where the tour passes a place twice (leaving a room the way it came, crossing its own
+route) the frames merge and the map becomes a graph rather than a chain. An open room is toured as a
+loop through its four quadrants.
 """
 
 from __future__ import annotations
@@ -70,10 +72,14 @@ def tour_path(scene: Scene, free: FreeSpace, rng: np.random.Generator) -> np.nda
             nxt = remaining[int(np.argmin([field[c[0], c[1]] for c in cells]))]
             order_idx.append(nxt)
             remaining.remove(nxt)
-        order_idx.append(start)
         order = [anchors[i] for i in order_idx]
     legs = [free.shortest_path(a, b) for a, b in zip(order[:-1], order[1:])]
-    return np.concatenate([legs[0]] + [leg[1:] for leg in legs[1:]])
+    outbound = np.concatenate([legs[0]] + [leg[1:] for leg in legs[1:]])
+    if len(anchors) == 4 and len(scene.rooms) == 1:
+        return outbound  # the open-room loop already returns to its start
+    # drive back the same way: every place is then seen in both directions, and the coinciding
+    # outbound and return frames merge, so branches into rooms join the graph where they meet
+    return np.concatenate([outbound, outbound[-2::-1]])
 
 
 def _resample(path: np.ndarray, spacing: float) -> np.ndarray:

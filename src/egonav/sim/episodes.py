@@ -113,12 +113,40 @@ def sample_episode(level: str, seed: int, family: str, scene_seed: int, topomap:
             map_path = topomap.shortest_path(start, goal, weight="metric")
         except ValueError:
             continue
-        start_pose = _perturbed_start(topomap.poses[start], free, rng)
+        if not _views_face_along(topomap, topomap.shortest_path(start, goal, weight="hops")):
+            continue
+        route = topomap.shortest_path(start, goal, weight="hops")
+        start_pose = _perturbed_start(_facing_pose(topomap, route), free, rng)
         people = _crossing_people(topomap.poses[map_path, :2], free, rng, dynamic_people)
         return Episode(level, int(seed), family, int(scene_seed), start, goal, start_pose,
                        tuple(float(v) for v in node_xy[goal]), float(dist[candidates == goal][0]),
                        topomap.path_length_m(map_path), people)
     return None
+
+
+_FACING_TOLERANCE_RAD = np.radians(60.0)
+
+
+def _views_face_along(topomap: TopoMap, path: np.ndarray) -> bool:
+    """Whether every node of the route has a view recorded facing its next node (within 60°), so the
+    route runs the way the map was seen, as image-goal navigation on a recorded route assumes."""
+    xy = topomap.poses[:, :2]
+    yaws = np.array([v.yaw for v in topomap.views])
+    for a, b in zip(path[:-1], path[1:]):
+        bearing = np.arctan2(*(xy[b] - xy[a])[::-1])
+        offsets = np.abs((yaws[topomap.view_node == a] - bearing + np.pi) % (2 * np.pi) - np.pi)
+        if offsets.min() > _FACING_TOLERANCE_RAD:
+            return False
+    return True
+
+
+def _facing_pose(topomap: TopoMap, route: np.ndarray) -> np.ndarray:
+    """The start node's position with the heading of its view that faces the route's first edge."""
+    a, b = int(route[0]), int(route[1])
+    bearing = np.arctan2(*(topomap.poses[b, :2] - topomap.poses[a, :2])[::-1])
+    yaws = np.array([topomap.views[v].yaw for v in topomap.views_of(a)])
+    yaw = yaws[int(np.argmin(np.abs((yaws - bearing + np.pi) % (2 * np.pi) - np.pi)))]
+    return np.array([topomap.poses[a, 0], topomap.poses[a, 1], yaw])
 
 
 def _perturbed_start(pose: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> tuple[float, float, float]:

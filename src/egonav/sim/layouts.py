@@ -254,6 +254,10 @@ def _office(b: _Builder) -> None:
         b.place(kind, meeting, against_wall=True)
     for kind in ("shelf", "plant"):
         b.place(kind, open_area, against_wall=True)
+    # tour stops across the open area (2 × 3 regions) and the meeting room
+    x0, y0, x1, y1 = open_area
+    xs, ys = np.linspace(x0, x1, 4), np.linspace(y0, y1, 3)
+    b.rooms = [(xs[i], ys[j], xs[i + 1], ys[j + 1]) for j in range(2) for i in range(3)] + [meeting]
 
 
 def _recolour(boxes: list[Box], material: str) -> list[Box]:

@@ -75,7 +75,7 @@ def build_topomap(sequences: Iterable[Sequence[Frame]], config: MapBuildConfig |
             if node is None:
                 node = len(poses)
                 poses.append(pose)
-            views.append(MapView(frame.rgb, frame.depth, seq_index, frame_index, float(frame.timestamp_s)))
+            views.append(MapView(frame.rgb, frame.depth, seq_index, frame_index, float(frame.timestamp_s), float(pose[2])))
             view_node.append(node)
             if previous_node is not None and previous_node != node:
                 edges.add((min(previous_node, node), max(previous_node, node)))

@@ -32,6 +32,7 @@ class MapView:
         sequence: index of the recorded sequence it came from.
         frame: index of the frame within that sequence.
         timestamp_s: recording time in seconds.
+        yaw: the recorded heading of this view (rad, world frame); a merged view keeps its own.
     """
 
     rgb: np.ndarray
@@ -39,6 +40,7 @@ class MapView:
     sequence: int
     frame: int
     timestamp_s: float
+    yaw: float = 0.0
 
     def __post_init__(self) -> None:
         if self.rgb.ndim != 3 or self.rgb.shape[2] != 3 or self.rgb.dtype != np.uint8:

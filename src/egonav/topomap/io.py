@@ -5,7 +5,7 @@ Layout of ``MAPDIR`` (format version 1)::
     map.json          {"format": "egonav-topomap", "version": 1, "num_nodes", "num_views", "num_edges",
                        "descriptors": null | {"file", "backend", "dim"}}
     nodes.csv         node,x,y,yaw               (metres, radians, world frame)
-    views.csv         view,node,sequence,frame,timestamp_s,rgb,depth
+    views.csv         view,node,sequence,frame,timestamp_s,yaw,rgb,depth
     edges.csv         a,b                        (undirected, a < b)
     rgb/NNNNNN.png    8-bit RGB
     depth/NNNNNN.png  16-bit depth in millimetres, 0 = invalid (present where recorded)
@@ -110,7 +110,7 @@ def _write_contents(topomap: TopoMap, folder: Path) -> None:
         w.writerows(topomap.edges.tolist())
     with open(folder / "views.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["view", "node", "sequence", "frame", "timestamp_s", "rgb", "depth"])
+        w.writerow(["view", "node", "sequence", "frame", "timestamp_s", "yaw", "rgb", "depth"])
         for v, (view, node) in enumerate(zip(topomap.views, topomap.view_node)):
             rgb_name = f"rgb/{v:06d}.png"
             Image.fromarray(view.rgb).save(folder / rgb_name)
@@ -118,7 +118,8 @@ def _write_contents(topomap: TopoMap, folder: Path) -> None:
             if view.depth is not None:
                 depth_name = f"depth/{v:06d}.png"
                 _write_depth_png(folder / depth_name, view.depth)
-            w.writerow([v, int(node), view.sequence, view.frame, repr(view.timestamp_s), rgb_name, depth_name])
+            w.writerow([v, int(node), view.sequence, view.frame, repr(view.timestamp_s), repr(view.yaw), rgb_name,
+                        depth_name])
     descriptors = None
     if topomap.descriptors is not None:
         descriptors = _write_descriptor_file(folder, topomap.descriptors)
@@ -259,7 +260,7 @@ def load_topomap(map_dir: str | os.PathLike) -> TopoMap:
         edges[i] = (a, b)
 
     views_path = folder / "views.csv"
-    columns = ["view", "node", "sequence", "frame", "timestamp_s", "rgb", "depth"]
+    columns = ["view", "node", "sequence", "frame", "timestamp_s", "yaw", "rgb", "depth"]
     views: list[MapView] = []
     view_node = np.empty(nv, dtype=np.int64)
     image_shape: tuple[int, ...] | None = None
@@ -280,7 +281,8 @@ def load_topomap(map_dir: str | os.PathLike) -> TopoMap:
             raise MapFormatError(f"{folder / row['depth']}: depth is {depth.shape}, its rgb image is {rgb.shape[:2]}")
         views.append(MapView(rgb, depth, _parse(views_path, r, "sequence", row["sequence"], int),
                              _parse(views_path, r, "frame", row["frame"], int),
-                             _parse(views_path, r, "timestamp_s", row["timestamp_s"], float)))
+                             _parse(views_path, r, "timestamp_s", row["timestamp_s"], float),
+                             _parse(views_path, r, "yaw", row["yaw"], float)))
         view_node[i] = node
     orphans = np.flatnonzero(np.bincount(view_node, minlength=n) == 0)
     if len(orphans):

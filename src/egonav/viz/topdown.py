@@ -35,7 +35,7 @@ def depth_image(depth: np.ndarray, max_depth_m: float) -> np.ndarray:
 
 
 def save_topdown(path: Path, scene: Scene, free: FreeSpace, *, tour: np.ndarray | None = None,
-                 topomap: TopoMap | None = None, title: str = "") -> None:
+                 topomap: TopoMap | None = None, title: str = "", overlay=None) -> None:
     """Write a PNG: free space (white), inflated margin (grey), boxes by class, tour, nodes and edges."""
     import matplotlib
 
@@ -65,6 +65,8 @@ def save_topdown(path: Path, scene: Scene, free: FreeSpace, *, tour: np.ndarray 
         multi = np.bincount(topomap.view_node, minlength=topomap.num_nodes) > 1
         ax.plot(*xy[~multi].T, ".", color="tab:purple", ms=3, label=f"map nodes ({topomap.num_nodes})")
         ax.plot(*xy[multi].T, "o", color="tab:red", ms=4, label="merged nodes (several views)")
+    if overlay is not None:
+        overlay(ax)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

@@ -35,6 +35,8 @@ class NodeDescriptors:
         self.num_nodes = topomap.num_nodes
         self.dim = dim
         order = np.argsort(topomap.view_node, kind="stable")
+        self.view_order = order
+        self.by_view = d.vectors
         self.vectors = d.vectors[order]
         self.view_node = topomap.view_node[order]
         self._starts = np.flatnonzero(np.r_[True, np.diff(self.view_node) != 0])
@@ -53,12 +55,30 @@ class NodeDescriptors:
         views = q @ self.vectors.T  # (..., V)
         return np.maximum.reduceat(views, self._starts, axis=-1)
 
-    def similarity_of(self, query: np.ndarray, nodes: np.ndarray) -> np.ndarray:
-        """Best-view similarity of one query to a subset of nodes (cheap for a small window)."""
+    def similarity_of(self, query: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Best-view similarity of one query to a subset of nodes (cheap for a small window), and the
+        index (into the map's views) of each node's best view."""
         q = self._check(query)
         nodes = np.asarray(nodes)
         ends = np.r_[self._starts[1:], len(self.view_node)]
-        return np.array([float((self.vectors[self._starts[n]:ends[n]] @ q).max()) for n in nodes], dtype=np.float32)
+        sims = np.empty(len(nodes), dtype=np.float32)
+        views = np.empty(len(nodes), dtype=np.int64)
+        for k, n in enumerate(nodes):
+            scores = self.vectors[self._starts[n]:ends[n]] @ q
+            best = int(np.argmax(scores))
+            sims[k], views[k] = scores[best], self.view_order[self._starts[n] + best]
+        return sims, views
+
+    def similarity_of_views(self, query: np.ndarray, view_sets: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """Like :meth:`similarity_of`, each node restricted to the given views (indices into the map's views)."""
+        q = self._check(query)
+        sims = np.empty(len(view_sets), dtype=np.float32)
+        best_views = np.empty(len(view_sets), dtype=np.int64)
+        for k, views in enumerate(view_sets):
+            scores = self.by_view[views] @ q
+            best = int(np.argmax(scores))
+            sims[k], best_views[k] = scores[best], views[best]
+        return sims, best_views
 
     def distance(self, query: np.ndarray) -> np.ndarray:
         return np.sqrt(np.maximum(2.0 - 2.0 * self.similarity(query), 0.0))

@@ -1,0 +1,265 @@
+"""EgoNavAgent: localization → prediction → perception/refinement → modulation → planner, one cycle per step.
+
+The agent is transport-agnostic: it consumes :class:`~egonav.observation.Observation` and returns a
+:class:`~egonav.observation.Command` with a :class:`StepTrace` holding every intermediate result and
+the wall time of each stage. It never knows the robot's metric pose: only the map node it matches.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from egonav.config import AgentConfig, preset, require_implemented
+from egonav.geometry import CameraMount, PinholeCamera, Pose2D
+from egonav.localization import PathTracker, Recovery, RecoveryPhase, SequenceLocalizer, TrackStep, views_along
+from egonav.observation import Command, Observation
+from egonav.perception import PerceptionConfig
+from egonav.perception.birdseye import birdseye_grid
+from egonav.planner.direct import pd_command
+from egonav.planner.falco import FalcoPlanner, PlannerParams, PlanResult, obstacle_cloud
+from egonav.planner.follower import PathFollower
+from egonav.planner.modulation import default_params, modulate
+from egonav.prediction.base import SubgoalQuery, WaypointPrediction, WaypointPredictor
+from egonav.refinement import RefinementResult, refine_waypoint
+from egonav.topomap import TopoMap
+from egonav.vpr import make_backend
+from egonav.vpr.matching import NodeDescriptors
+
+__all__ = ["EgoNavAgent", "StepTrace", "make_predictor", "make_segmenter"]
+
+STAGES = ("localization", "prediction", "perception", "refinement", "planning")
+TURN_SPEED_MPS, TURN_RATE_RADPS = 0.05, 0.2  # a command slower and turning faster than this is an in-place turn
+CREEP_PROBE_M = 0.6  # recovery creeps forward only while a straight path this long is free
+COMPASS_RANGE_RAD = 0.3  # the weight-free predictor's visual compass is trusted for turns up to this
+GNM_RADIUS = 4  # GNM deployment's --radius
+STUCK_CYCLES = 25  # the agent gives up after this many consecutive cycles with every path blocked (5 s)
+
+
+@dataclass(frozen=True, eq=False)
+class StepTrace:
+    """Everything one cycle computed. ``stage_ms`` holds the wall time of each stage that ran."""
+
+    time_s: float
+    phase: str
+    command: Command
+    track: TrackStep | None = None
+    subgoal_node: int | None = None
+    prediction: WaypointPrediction | None = None
+    refinement: RefinementResult | None = None
+    params: PlannerParams | None = None
+    g_c: float = 0.0
+    g_delta: float = 0.0
+    plan: PlanResult | None = None
+    stage_ms: dict = field(default_factory=dict)
+    done: bool = False
+    stop_reason: str | None = None
+
+
+def make_predictor(spec: str, config: AgentConfig, camera: PinholeCamera | None = None) -> WaypointPredictor:
+    """'default' or 'map-poses' (weight-free), 'gnm:PATH' (official or own checkpoint), 'gnm-onnx:PATH'."""
+    if spec in ("default", "map-poses"):
+        from egonav.prediction.map_poses import MapPosePredictor
+
+        return MapPosePredictor(camera.fx if camera is not None else None)
+    kind, _, path = spec.partition(":")
+    if kind == "gnm" and path:
+        from egonav.prediction.gnm import GnmPredictor
+
+        return GnmPredictor.from_checkpoint(path, config.prediction)
+    if kind == "gnm-onnx" and path:
+        from egonav.prediction.onnx_gnm import onnx_predictor
+
+        return onnx_predictor(path, config.prediction)
+    raise ValueError(f"unknown predictor {spec!r}; allowed: default, map-poses, gnm:PATH, gnm-onnx:PATH")
+
+
+def make_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: CameraMount):
+    if config.segmenter == "ground-plane":
+        from egonav.perception.ground_plane import GroundPlaneSegmenter
+
+        return GroundPlaneSegmenter(camera, mount, config)
+    if config.segmenter == "sim-labels":
+        from egonav.perception.sim_labels import SimLabelSegmenter
+
+        return SimLabelSegmenter()
+    if config.segmenter == "onnx":
+        raise ValueError("the onnx segmenter needs a traversable-class list: build OnnxSegmenter and pass it")
+    require_implemented(AgentConfig(perception=config), f"segmenter {config.segmenter!r}")
+    raise AssertionError("unreachable")  # pragma: no cover
+
+
+class EgoNavAgent:
+    """One agent = one configuration (a preset or any AgentConfig) and its stages."""
+
+    def __init__(self, config: AgentConfig, camera: PinholeCamera, mount: CameraMount, *,
+                 predictor: WaypointPredictor | None = None, segmenter=None, control_period_s: float = 0.2) -> None:
+        require_implemented(config)
+        self.config, self.camera, self.mount = config, camera, mount
+        self.dt = control_period_s
+        self.vpr = make_backend(config.vpr.backend, config.vpr.checkpoint)
+        self.predictor = predictor or make_predictor("default", config, camera)
+        self.segmenter = segmenter or make_segmenter(config.perception, camera, mount)
+        self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
+        self.follower = PathFollower(config.planner, control_period_s)
+        self.topomap: TopoMap | None = None
+
+    @classmethod
+    def from_preset(cls, name: str, camera: PinholeCamera, mount: CameraMount, **kwargs) -> EgoNavAgent:
+        return cls(preset(name), camera, mount, **kwargs)
+
+    # ------------------------------------------------------------------------------------ episode
+    def reset(self, topomap: TopoMap, goal_node: int, start_node: int | None = None) -> None:
+        """Prepare for navigating to ``goal_node``. Without ``start_node`` the first observation is
+        localized against the whole map (sequence localization with one keyframe)."""
+        topomap._check_node(goal_node)
+        if topomap.num_nodes < 2:
+            raise ValueError("navigation needs a map of at least 2 nodes")
+        self.topomap, self.goal = topomap, int(goal_node)
+        self.nodes = NodeDescriptors(topomap, self.vpr.name, self.vpr.dim)
+        self.localizer = SequenceLocalizer(topomap, self.nodes, self.config.localization)
+        self.recovery = Recovery(self.localizer, self.config.localization, control_period_s=self.dt,
+                                 node_spacing_m=self.config.topomap.node_spacing_m)
+        self.tracker: PathTracker | None = None
+        if start_node is not None:
+            self._replan(int(start_node))
+        self.predictor.reset()
+        self.planner.reset()
+        self.follower.reset()
+        self._last_command, self._last_track, self._turned_rad = Command.stop(), None, 0.0
+        self._blocked_cycles = 0
+
+    def _replan(self, node: int) -> None:
+        path = self.topomap.shortest_path(node, self.goal, weight="hops")
+        loc = self.config.localization
+        if loc.retrieval == "sequential":
+            # GNM's own retrieval: the closest node within ±4 of the last one, the next node as subgoal,
+            # no filtering. Closeness is VPR similarity (the official code uses GNM's temporal distance).
+            loc = loc.replace(window_behind_nodes=GNM_RADIUS, window_ahead_nodes=GNM_RADIUS, lookahead_nodes=1,
+                              filtering=False, recovery=False)
+        self.tracker = PathTracker(path, self.nodes, loc, path_views=views_along(self.topomap, path))
+
+    # --------------------------------------------------------------------------------------- step
+    def step(self, obs: Observation) -> tuple[Command, StepTrace]:
+        if self.topomap is None:
+            raise RuntimeError("call reset(map, goal_node) before step()")
+        ms: dict[str, float] = {}
+        t0 = time.perf_counter()
+        descriptor = self.vpr.describe([obs.rgb])[0]
+        if self.tracker is None:
+            self._replan(self.localizer.match(descriptor[None]).node)
+        if self.recovery.phase is not RecoveryPhase.TRACKING:
+            return self._recovering(descriptor, obs, ms, t0)
+        if self._turning_in_place() and self._last_track is not None:
+            # views turned away from the route say nothing about progress along it: keep the match and
+            # account for the commanded rotation instead
+            track = self._last_track
+            self._turned_rad += self._last_command.omega_radps * self.dt
+        else:
+            advance = self._last_command.v_mps * self.dt / self.config.topomap.node_spacing_m
+            track = self.tracker.step(descriptor, advance)
+            self._turned_rad = 0.0
+        self._last_track = track
+        ms["localization"] = 1e3 * (time.perf_counter() - t0)
+        if track.jump and self.config.localization.recovery:
+            self.recovery.start()
+            return self._recovering(descriptor, obs, ms, t0, track)
+        if track.reached_goal:
+            return self._finish(obs, Command.stop(), ms, "goal reached", track)
+        command, trace_parts = self._navigate(obs, track, ms)
+        plan = trace_parts.get("plan")
+        self._blocked_cycles = self._blocked_cycles + 1 if plan is not None and plan.status == "blocked" else 0
+        if self._blocked_cycles > STUCK_CYCLES:
+            return self._finish(obs, Command.stop(), ms, "stuck: every path blocked", track)
+        self.recovery.record(command)
+        self._last_command = command
+        return command, StepTrace(obs.time_s, RecoveryPhase.TRACKING.value, command, track, stage_ms=ms, **trace_parts)
+
+    def _poses(self, track: TrackStep) -> tuple[Pose2D, Pose2D, int]:
+        """The robot's assumed pose (the matched node's position with the heading of the view that matched,
+        turned by the in-place rotation commanded since), the subgoal pose, and the subgoal view that
+        faces the way from the matched node (the image given to the predictor)."""
+        tm = self.topomap
+        x, y = tm.poses[track.matched_node, :2]
+        matched = Pose2D(float(x), float(y), tm.views[track.matched_view].yaw + self._turned_rad)
+        sx, sy = tm.poses[track.subgoal_node, :2]
+        views = tm.views_of(track.subgoal_node)
+        bearing = np.arctan2(sy - y, sx - x) if np.hypot(sx - x, sy - y) > 1e-6 else matched.yaw
+        yaws = np.array([tm.views[v].yaw for v in views])
+        best = views[int(np.argmin(np.abs((yaws - bearing + np.pi) % (2 * np.pi) - np.pi)))]
+        return matched, Pose2D(float(sx), float(sy), tm.views[best].yaw), best
+
+    def _turning_in_place(self) -> bool:
+        c = self._last_command
+        return abs(c.v_mps) < TURN_SPEED_MPS and abs(c.omega_radps) > TURN_RATE_RADPS
+
+    def _recovering(self, descriptor, obs, ms, t0, track=None) -> tuple[Command, StepTrace]:
+        result = self.recovery.step(descriptor)
+        if result.command == Recovery.CREEP and not self._way_ahead_free(obs):
+            result = self.recovery.abandon()
+            if self.recovery.phase is RecoveryPhase.BACKTRACKING:  # nothing left to replay: relocalize now
+                result = self.recovery.step(descriptor)
+        ms["localization"] = 1e3 * (time.perf_counter() - t0)
+        if result.phase is RecoveryPhase.FAILED:
+            return self._finish(obs, Command.stop(), ms, "recovery failed: localization lost", track)
+        if result.relocalized_node is not None:
+            self._replan(result.relocalized_node)
+        command = result.command or Command.stop()
+        self.follower.v = command.v_mps
+        self._last_command = command
+        self._last_track = None
+        return command, StepTrace(obs.time_s, result.phase.value, command, track, stage_ms=ms)
+
+    def _way_ahead_free(self, obs: Observation) -> bool:
+        cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, self.config.planner)
+        probe = self.planner.plan(cloud, np.array([CREEP_PROBE_M, 0.0]), default_params(self.config.planner))
+        self.planner.reset()
+        return probe.status == "path"
+
+    def _finish(self, obs, command, ms, reason, track) -> tuple[Command, StepTrace]:
+        return command, StepTrace(obs.time_s, self.recovery.phase.value, command, track, stage_ms=ms, done=True,
+                                  stop_reason=reason)
+
+    def _navigate(self, obs: Observation, track: TrackStep, ms: dict) -> tuple[Command, dict]:
+        c = self.config
+        t = time.perf_counter()
+        matched, subgoal, subgoal_view = self._poses(track)
+        self.predictor.push(obs.rgb, obs.time_s)
+        # within the compass's range the matched image tells the heading; beyond it the commanded turn does
+        compass = abs(self._turned_rad) < COMPASS_RANGE_RAD
+        if compass:
+            matched = Pose2D(matched.x, matched.y, matched.yaw - self._turned_rad)
+        query = SubgoalQuery(self.topomap.views[subgoal_view].rgb, matched, subgoal,
+                             self.topomap.views[track.matched_view].rgb if compass else None)
+        prediction = self.predictor.predict(query)
+        ms["prediction"] = 1e3 * (time.perf_counter() - t)
+        waypoint, refinement = prediction.waypoint, None
+        if c.refinement.enabled:
+            t = time.perf_counter()
+            if hasattr(self.segmenter, "set_labels"):
+                self.segmenter.set_labels(obs.labels)
+            segmentation = self.segmenter.segment(obs.rgb, obs.depth)
+            grid = birdseye_grid(segmentation, obs.depth, obs.camera, obs.mount, c.perception)
+            ms["perception"] = 1e3 * (time.perf_counter() - t)
+            t = time.perf_counter()
+            refinement = refine_waypoint(prediction.waypoint, segmentation, obs.depth, grid, matched, subgoal, c.refinement)
+            waypoint = refinement.w_star
+            ms["refinement"] = 1e3 * (time.perf_counter() - t)
+        t = time.perf_counter()
+        parts: dict = {"subgoal_node": track.subgoal_node, "prediction": prediction, "refinement": refinement}
+        if c.planner.kind == "direct":
+            command = pd_command(waypoint, c.planner.speed_v0_mps, c.planner.max_yaw_rate_radps)
+        else:
+            if refinement is not None:
+                params, g_c, g_d = modulate(refinement.clearance_m, refinement.delta_m, c.refinement.d_safe_m,
+                                            c.planner, c.modulation)
+            else:
+                params, g_c, g_d = default_params(c.planner), 0.0, 0.0
+            cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, c.planner)
+            plan = self.planner.plan(cloud, waypoint, params)
+            command = self.follower.command(plan, waypoint)
+            parts.update(params=plan.params, g_c=g_c, g_delta=g_d, plan=plan)
+        ms["planning"] = 1e3 * (time.perf_counter() - t)
+        return command, parts

@@ -1,0 +1,1 @@
+"""Benchmark: simulator worlds, the episode runner, metrics and reports (paper section IV)."""

@@ -1,0 +1,69 @@
+"""End-to-end: every preset drives a short episode in the simulator (a small version runs in CI)."""
+
+import numpy as np
+import pytest
+
+from egonav.agent import STAGES, EgoNavAgent
+from egonav.bench.runner import EpisodeSpec, RunOptions, run_episode
+from egonav.config import PRESETS, missing_stages, preset
+from egonav.sim.robot import RobotConfig
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_preset_is_implemented(name):
+    assert missing_stages(preset(name)) == []
+
+
+@pytest.fixture(scope="module")
+def options(tmp_path_factory):
+    return RunOptions(cache_dir=str(tmp_path_factory.mktemp("cache")), robot=RobotConfig(width_px=160, height_px=120))
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_each_preset_runs_a_short_episode(name, options):
+    record = run_episode(EpisodeSpec(name, "short", 0), options)
+    for key in ("preset", "level", "seed", "scene", "success", "spl", "path_length_m", "geodesic_m", "collisions",
+                "steps", "stop_reason", "recoveries", "stage_ms"):
+        assert key in record
+    assert record["steps"] >= 1 and 0.0 <= record["spl"] <= 1.0
+    assert record["stage_ms"]["localization"] is not None
+    if preset(name).refinement.enabled:
+        assert record["stage_ms"]["refinement"] is not None
+    assert record["success"] == (record["stop_reason"] == "goal reached" and record["final_distance_m"] <= 1.0
+                                 and record["collisions"] == 0)
+
+
+def test_agent_trace_holds_every_stage(options):
+    from egonav.bench.runner import find_episode
+    from egonav.sim.env import NavigationEnv
+    from egonav.vpr import make_backend
+
+    config = preset("egonav")
+    episode, world = find_episode("short", 1, options, make_backend(config.vpr.backend))
+    robot = options.robot
+    env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free)
+    agent = EgoNavAgent(config, robot.camera(), robot.mount())
+    agent.reset(world.topomap, episode.goal_node)
+    obs = env.reset()
+    for _ in range(5):
+        command, trace = agent.step(obs)
+        obs, _ = env.step(command)
+    assert np.isfinite([command.v_mps, command.omega_radps]).all()
+    if trace.phase == "tracking" and not trace.done:
+        assert set(trace.stage_ms) == set(STAGES)
+        assert trace.prediction is not None and trace.refinement is not None and trace.plan is not None
+        assert trace.params is not None and 0.0 <= trace.g_c <= 1.0
+
+
+def test_step_before_reset_and_bad_goal_are_refused(options):
+    robot = options.robot
+    agent = EgoNavAgent(preset("egonav"), robot.camera(), robot.mount())
+    with pytest.raises(RuntimeError, match="reset"):
+        agent.step(None)
+    from egonav.bench.runner import find_episode
+    from egonav.topomap import NodeNotInMapError
+    from egonav.vpr import make_backend
+
+    _, world = find_episode("short", 0, options, make_backend("hog"))
+    with pytest.raises(NodeNotInMapError):
+        agent.reset(world.topomap, 10**6)
