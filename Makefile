@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 demo: $(STAMP)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/python examples/loop_map_demo.py --out demo-output
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/egonav demo --out demo-output
 
 test: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/python -m pytest -q

@@ -29,8 +29,8 @@ def test_each_preset_runs_a_short_episode(name, options):
     assert record["stage_ms"]["localization"] is not None
     if preset(name).refinement.enabled:
         assert record["stage_ms"]["refinement"] is not None
-    assert record["success"] == (record["stop_reason"] == "goal reached" and record["final_distance_m"] <= 1.0
-                                 and record["collisions"] == 0)
+    stopped = record["stop_reason"] not in ("collision", "step limit")  # the agent stopped of its own accord
+    assert record["success"] == (stopped and record["final_distance_m"] <= 1.0 and record["collisions"] == 0)
 
 
 def test_agent_trace_holds_every_stage(options):

@@ -110,8 +110,10 @@ def test_edge_cases_are_safe():
     assert blocked.status == "blocked" and blocked.levels > 1 and "blocked" in blocked.reason
     follower = PathFollower(CFG, 0.2)
     follower.v = 0.4
-    stop = follower.command(blocked, np.array([2.0, 0.0]))
-    assert stop.omega_radps == 0.0 and stop.v_mps == pytest.approx(0.4 - CFG.max_accel_mps2 * 0.2)
+    escape = follower.command(blocked, np.array([2.0, 0.0]))  # straight ahead is shut: turn in place, slowing
+    assert escape.omega_radps != 0.0 and escape.v_mps == pytest.approx(0.4 - CFG.max_accel_mps2 * 0.2)
+    arrived = follower.command(planner.plan(np.zeros((0, 3)), np.array([0.02, 0.0]), DEFAULT), np.array([0.02, 0.0]))
+    assert arrived.omega_radps == 0.0 and arrived.v_mps < escape.v_mps
     turn = follower.command(blocked, np.array([1.0, -1.0]))  # blocked but the waypoint is to the right
     assert turn.omega_radps < 0
 

@@ -35,6 +35,8 @@ TURN_SPEED_MPS, TURN_RATE_RADPS = 0.05, 0.2  # a command slower and turning fast
 CREEP_PROBE_M = 0.6  # recovery creeps forward only while a straight path this long is free
 COMPASS_RANGE_RAD = 0.3  # the weight-free predictor's visual compass is trusted for turns up to this
 GNM_RADIUS = 4  # GNM deployment's --radius
+ARRIVAL_DEPTH_M = 0.25  # at the goal node, drive on while the view is this much deeper than the goal view
+ARRIVAL_CYCLES = 25
 STUCK_CYCLES = 25  # the agent gives up after this many consecutive cycles with every path blocked (5 s)
 
 
@@ -91,6 +93,14 @@ def make_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: Camer
     raise AssertionError("unreachable")  # pragma: no cover
 
 
+def _central_depth(depth: np.ndarray) -> float:
+    """Median valid depth of the central third of the image (m; NaN when none)."""
+    h, w = depth.shape
+    centre = depth[h // 3: 2 * h // 3, w // 3: 2 * w // 3]
+    valid = centre[np.isfinite(centre)]
+    return float(np.median(valid)) if valid.size else float("nan")
+
+
 class EgoNavAgent:
     """One agent = one configuration (a preset or any AgentConfig) and its stages."""
 
@@ -130,6 +140,7 @@ class EgoNavAgent:
         self.follower.reset()
         self._last_command, self._last_track, self._turned_rad = Command.stop(), None, 0.0
         self._blocked_cycles = 0
+        self._arrival_cycles = 0
 
     def _replan(self, node: int) -> None:
         path = self.topomap.shortest_path(node, self.goal, weight="hops")
@@ -166,7 +177,7 @@ class EgoNavAgent:
         if track.jump and self.config.localization.recovery:
             self.recovery.start()
             return self._recovering(descriptor, obs, ms, t0, track)
-        if track.reached_goal:
+        if track.reached_goal and not self._goal_still_ahead(obs, track):
             return self._finish(obs, Command.stop(), ms, "goal reached", track)
         command, trace_parts = self._navigate(obs, track, ms)
         plan = trace_parts.get("plan")
@@ -190,6 +201,16 @@ class EgoNavAgent:
         yaws = np.array([tm.views[v].yaw for v in views])
         best = views[int(np.argmin(np.abs((yaws - bearing + np.pi) % (2 * np.pi) - np.pi)))]
         return matched, Pose2D(float(sx), float(sy), tm.views[best].yaw), best
+
+    def _goal_still_ahead(self, obs: Observation, track: TrackStep) -> bool:
+        """The distance test at the goal node: keep going while the view's central depth exceeds the goal
+        view's by more than ARRIVAL_DEPTH_M (for at most ARRIVAL_CYCLES cycles; no depth, no test)."""
+        goal_depth = self.topomap.views[track.matched_view].depth
+        self._arrival_cycles += 1
+        if goal_depth is None or self._arrival_cycles > ARRIVAL_CYCLES:
+            return False
+        here, there = _central_depth(obs.depth), _central_depth(goal_depth)
+        return bool(np.isfinite(here) and np.isfinite(there) and here - there > ARRIVAL_DEPTH_M)
 
     def _turning_in_place(self) -> bool:
         c = self._last_command

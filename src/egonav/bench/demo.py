@@ -60,8 +60,8 @@ def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], N
             stop_reason = "collision"
             break
     final = env.info()
-    success = stop_reason == "goal reached" and final["euclidean_to_goal_m"] <= options.success_radius_m \
-        and not env.collisions
+    success = stop_reason not in ("collision", "step limit") and not env.collisions \
+        and final["euclidean_to_goal_m"] <= options.success_radius_m
     spl = float(success) * episode.map_path_m / max(final["path_length_m"], episode.map_path_m)
     stage_ms = {s: [t.stage_ms[s] for t in traces if s in t.stage_ms] for s in STAGES}
     record = {"preset": preset_name, "predictor": options.predictor, "level": DEMO_LEVEL, "seed": DEMO_SEED,

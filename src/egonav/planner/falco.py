@@ -13,7 +13,8 @@ Each cycle, for the trajectory scale S, tolerance N, horizon R and the refined w
 4. groups score the sum of their free paths' likelihoods; the group chosen last cycle gets a
    ``hysteresis`` bonus; the best (rotation, group) wins (first maximum, as the reference);
 5. nothing free: retract (S −= scale_step with R shrunk in proportion, then R −= horizon_step) and try
-   again; still nothing: status "blocked" and no path.
+   again; still nothing: status "blocked", no path, and the side (``escape_sign``) whose nearest obstacle
+   is farther.
 
 A waypoint outside the field of view (behind the robot included) gives status "turn" (turn in place
 toward it, never drive into unseen space); one within 0.1 m gives "arrived"; a non-finite one "invalid".
@@ -70,6 +71,7 @@ class PlanResult:
     lookup: PathLookup | None = None
     group_scores: np.ndarray | None = None
     reason: str = ""
+    escape_sign: float = 0.0
 
 
 def obstacle_cloud(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount, config: PlannerConfig) -> np.ndarray:
@@ -94,6 +96,14 @@ def obstacle_cloud(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount,
     keys = np.flatnonzero(occupied)
     voxels = np.stack([keys // (nxy * nz), (keys // nz) % nxy, keys % nz], axis=1).astype(np.float32)
     return (voxels + 0.5) * config.cell_m + np.array([-reach, -reach, config.min_height_m], dtype=np.float32)
+
+
+def _escape_sign(points: np.ndarray, dist: np.ndarray) -> float:
+    """+1 (turn left) or −1 (right): toward the half of the view whose nearest obstacle is farther."""
+    left, right = dist[points[:, 1] > 0], dist[points[:, 1] <= 0]
+    nearest_left = left.min() if len(left) else np.inf
+    nearest_right = right.min() if len(right) else np.inf
+    return 1.0 if nearest_left >= nearest_right else -1.0
 
 
 class FalcoPlanner:
@@ -149,7 +159,8 @@ class FalcoPlanner:
             if horizon < c.retract_min_horizon_m - 1e-9:
                 self._last = None
                 return PlanResult("blocked", np.zeros((0, 2)), PlannerParams(scale, params.tolerance, horizon,
-                                  params.speed_mps), level, reason="every path is blocked at every retraction level")
+                                  params.speed_mps), level, reason="every path is blocked at every retraction level",
+                                  escape_sign=_escape_sign(pts, dist))
 
     def _plan_level(self, pts: np.ndarray, wp: np.ndarray, rho: float, bearing: float, scale: float, horizon: float,
                     params: PlannerParams, level: int) -> PlanResult | None:

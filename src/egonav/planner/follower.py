@@ -21,6 +21,7 @@ from egonav.planner.falco import PlanResult
 __all__ = ["PathFollower"]
 
 BLOCKED_TURN_RAD = math.radians(10.0)
+ESCAPE_TURN_RAD = math.radians(30.0)
 
 
 class PathFollower:
@@ -41,8 +42,9 @@ class PathFollower:
     def command(self, plan: PlanResult, waypoint: np.ndarray) -> Command:
         c = self.config
         bearing = math.atan2(float(waypoint[1]), float(waypoint[0])) if np.isfinite(waypoint[:2]).all() else 0.0
-        turn = plan.status == "turn" or (plan.status == "blocked" and abs(bearing) > BLOCKED_TURN_RAD)
-        if turn:  # a disc turning in place sweeps no new space: always safe
+        if plan.status == "blocked" and abs(bearing) <= BLOCKED_TURN_RAD:
+            bearing = plan.escape_sign * ESCAPE_TURN_RAD  # the way ahead is shut: turn to the more open side
+        if plan.status in ("turn", "blocked"):  # a disc turning in place sweeps no new space: always safe
             self._ramp(0.0)
             return Command(self.v, float(np.clip(c.yaw_rate_gain * bearing, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
         if plan.status != "path" or len(plan.path) < 2:
