@@ -11,23 +11,13 @@ import argparse
 import time
 
 import numpy as np
+from timing import time_ms
 
 from egonav.planner import PlannerConfig
 from egonav.planner.falco import FalcoPlanner, obstacle_cloud
 from egonav.planner.modulation import default_params
 
 REFERENCE_CPP_MS = {10_000: 22.6, 50_000: 82.7}
-
-
-def _stats(fn, repeats: int = 30) -> tuple[float, float]:
-    for _ in range(3):
-        fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1000 * float(np.median(times)), 1000 * float(np.min(times))
 
 
 def synthetic_depth_scene(n: int, rng: np.random.Generator) -> np.ndarray:
@@ -71,18 +61,18 @@ def main() -> None:
     camera, mount = robot.camera(), robot.mount()
     clouds = [obstacle_cloud(v.depth, camera, mount, cfg) for v in views]
     goal = np.array([1.5, 0.2])
-    cloud_ms = _stats(lambda: [obstacle_cloud(v.depth, camera, mount, cfg) for v in views], 5)[0] / len(views)
+    cloud_ms = time_ms(lambda: [obstacle_cloud(v.depth, camera, mount, cfg) for v in views], 5, 3)[0] / len(views)
     plan_times = []
     for cloud in clouds:
-        plan_times.append(_stats(lambda: planner.plan(cloud, goal, params), 5)[0])
+        plan_times.append(time_ms(lambda: planner.plan(cloud, goal, params), 5, 3)[0])
     rows.append(("simulator depth view 320×240 (apartment, 30 views)", f"{np.median([len(c) for c in clouds]):.0f} voxels",
                  f"{cloud_ms:.2f} ms cloud + {np.median(plan_times):.2f} ms plan", "≤ 2 ms", "–"))
     rng = np.random.default_rng(0)
     for n in (10_000, 50_000):
         raw = synthetic_depth_scene(n, rng)
-        med, low = _stats(lambda: planner.plan(raw, np.array([4.0, 0.0]), params))
+        med, low = time_ms(lambda: planner.plan(raw, np.array([4.0, 0.0]), params), 30, 3)
         ref = REFERENCE_CPP_MS[n]
-        rows.append((f"synthetic depth scene, raw points", f"{n:,}", f"{med:.2f} ms (min {low:.2f})",
+        rows.append(("synthetic depth scene, raw points", f"{n:,}", f"{med:.2f} ms (min {low:.2f})",
                      f"≤ {ref / 10:.2f} ms (10× faster)", f"{ref} ms ({ref / med:.0f}× ours)"))
     print(f"path library lookup built in {build_s:.2f} s (S = {params.scale}); per-cycle times, one core:\n")
     print("| input | points | ours (median) | target | reference C++ median |")

@@ -8,24 +8,14 @@ from __future__ import annotations
 
 import argparse
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
+from timing import time_ms
 
 from egonav.geometry import Pose2D
 from egonav.prediction.base import SubgoalQuery
 from egonav.prediction.map_poses import MapPosePredictor
-
-
-def _median_ms(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1000.0 * float(np.median(times))
 
 
 def main() -> None:
@@ -34,7 +24,7 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     query = SubgoalQuery(rng.integers(0, 255, (240, 320, 3), dtype=np.uint8), Pose2D(0, 0, 0), Pose2D(1, 0.2, 0.1))
-    rows = [("map-poses (weight-free default)", _median_ms(lambda: MapPosePredictor().predict(query), 1000), "≤ 0.1 ms")]
+    rows = [("map-poses (weight-free default)", time_ms(lambda: MapPosePredictor().predict(query), 1000)[0], "≤ 0.1 ms")]
     import torch
 
     from egonav.prediction.gnm import GNM, GnmPredictor, preprocess_frames, torch_runner
@@ -45,15 +35,15 @@ def main() -> None:
     obs = preprocess_frames([query.image] * 6)
     goal = preprocess_frames([query.image])
     run_torch = torch_runner(model)
-    rows.append((f"GNM forward, torch ({args.threads} threads)", _median_ms(lambda: run_torch(obs, goal), 30), "report"))
+    rows.append((f"GNM forward, torch ({args.threads} threads)", time_ms(lambda: run_torch(obs, goal), 30)[0], "report"))
     with tempfile.TemporaryDirectory() as tmp:
         path = export_gnm_onnx(model, Path(tmp) / "gnm.onnx")
         run_ort = onnx_runner(path, threads=args.threads)
-        rows.append((f"GNM forward, onnxruntime ({args.threads} threads)", _median_ms(lambda: run_ort(obs, goal), 30), "report"))
+        rows.append((f"GNM forward, onnxruntime ({args.threads} threads)", time_ms(lambda: run_ort(obs, goal), 30)[0], "report"))
     predictor = GnmPredictor(run_torch)
     for i in range(6):
         predictor.push(query.image, 0.25 * i)
-    rows.append(("GNM predict incl. preprocessing of 7 frames, torch", _median_ms(lambda: predictor.predict(query), 20), "report"))
+    rows.append(("GNM predict incl. preprocessing of 7 frames, torch", time_ms(lambda: predictor.predict(query), 20)[0], "report"))
     print("| predictor | median | target |")
     print("|---|---|---|")
     for name, ms, target in rows:

@@ -10,6 +10,7 @@ import argparse
 import time
 
 import numpy as np
+from timing import median_ms_over
 
 from egonav.observation import Command
 from egonav.sim.collect import CollectionConfig, collect_map, tour_path, tour_poses
@@ -19,15 +20,6 @@ from egonav.sim.freespace import FreeSpace, disk_hits_boxes
 from egonav.sim.layouts import generate_scene
 from egonav.sim.render import MujocoRenderer
 from egonav.sim.robot import RobotConfig
-
-
-def _median_ms(fn, items) -> float:
-    times = []
-    for item in items:
-        t = time.perf_counter()
-        fn(item)
-        times.append(time.perf_counter() - t)
-    return 1000.0 * float(np.median(times))
 
 
 def main() -> None:
@@ -43,20 +35,20 @@ def main() -> None:
     for width, height, target in ((320, 240, 10.0), (640, 480, 25.0)):
         renderer = MujocoRenderer(scene, RobotConfig(width_px=width, height_px=height))
         renderer.render(poses[0])
-        rows.append((f"RGB + depth + labels {width}×{height}", f"{_median_ms(renderer.render, poses):.2f} ms",
+        rows.append((f"RGB + depth + labels {width}×{height}", f"{median_ms_over(renderer.render, poses):.2f} ms",
                      f"≤ {target:g} ms"))
         renderer.close()
     boxes = scene.footprints(0.02, robot.height_m)
     rng = np.random.default_rng(0)
     x0, y0, x1, y1 = scene.bounds
     queries = rng.uniform([x0, y0], [x1, y1], (2000, 2))
-    query_us = _median_ms(lambda p: disk_hits_boxes(p[None], robot.radius_m, *boxes), queries) * 1000.0
+    query_us = median_ms_over(lambda p: disk_hits_boxes(p[None], robot.radius_m, *boxes), queries) * 1000.0
     rows.append((f"collision query (exact disk vs {len(boxes[0])} boxes)", f"{query_us:.1f} µs", "≤ 50 µs"))
     episode = Episode("medium", 0, "apartment", 0, 0, 1, tuple(poses[0]), tuple(poses[-1][:2]), 10.0, 10.0)
     env = NavigationEnv(scene, episode, robot, free=free)
     commands = [Command(0.3, float(w)) for w in rng.uniform(-0.5, 0.5, args.frames)]
     env.step(commands[0])
-    rows.append(("env step at 5 Hz, 10 sub-steps, 320×240", f"{_median_ms(env.step, commands):.2f} ms", "≤ 15 ms"))
+    rows.append(("env step at 5 Hz, 10 sub-steps, 320×240", f"{median_ms_over(env.step, commands):.2f} ms", "≤ 15 ms"))
     env.renderer.close()
     t = time.perf_counter()
     topomap = collect_map(scene, robot)

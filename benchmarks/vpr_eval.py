@@ -12,7 +12,6 @@ keyframes), then the per-image, per-window-match and 10,000-node sequence-locali
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -26,6 +25,7 @@ from egonav.sim.robot import RobotConfig
 from egonav.topomap import DescriptorSet, MapView, TopoMap
 from egonav.vpr import make_backend
 from egonav.vpr.matching import NodeDescriptors, describe_map
+from timing import time_ms
 
 CONDITIONS = {"same light": (Lighting(), 0.0), "shifted light": (Lighting.shifted(), 0.0),
               "0.15 m offset": (Lighting(), 0.15)}
@@ -93,7 +93,7 @@ def timings(robot: RobotConfig) -> None:
     print("|---|---|---|---|")
     for name in BACKENDS:
         backend = make_backend(name)
-        t_desc = _median(lambda: backend.describe([image]), 50)
+        t_desc = time_ms(lambda: backend.describe([image]), 50)[0]
         n = 10_000
         vectors = rng.standard_normal((n, backend.dim)).astype(np.float32)
         vectors /= np.linalg.norm(vectors, axis=1, keepdims=True)
@@ -103,9 +103,9 @@ def timings(robot: RobotConfig) -> None:
                       np.column_stack([np.arange(n - 1), np.arange(1, n)]), DescriptorSet(backend.name, vectors))
         nodes = NodeDescriptors(big, backend.name, backend.dim)
         tracker = PathTracker(np.arange(n), nodes, LocalizationConfig())
-        t_window = _median(lambda: tracker.step(vectors[tracker.m]), 200)
+        t_window = time_ms(lambda: tracker.step(vectors[tracker.m]), 200)[0]
         seq = SequenceLocalizer(big, nodes, LocalizationConfig())
-        t_seq = _median(lambda: seq.match(vectors[100:105]), 10)
+        t_seq = time_ms(lambda: seq.match(vectors[100:105]), 10)[0]
         print(f"| {name} | {t_desc:.2f} ms | {t_window:.3f} ms | {t_seq:.1f} ms |")
     try:
         import torch
@@ -116,18 +116,8 @@ def timings(robot: RobotConfig) -> None:
         return
     torch.set_num_threads(2)
     backend = MixVprBackend(MixVPR())  # untrained weights: the same arithmetic as the released model
-    t_desc = _median(lambda: backend.describe([image]), 10)
+    t_desc = time_ms(lambda: backend.describe([image]), 10)[0]
     print(f"| mixvpr-4096 (torch, 2 threads) | {t_desc:.1f} ms | as above | as above (D = 4096: larger product) |")
-
-
-def _median(fn, repeats: int) -> float:
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return 1000.0 * float(np.median(times))
 
 
 def main() -> None:

@@ -133,9 +133,9 @@ def test_sequence_localization_needs_a_real_map():
 
 def test_recovery_replays_commands_in_reverse_then_relocalizes():
     topomap = _aliased_chain()
-    cfg = LocalizationConfig(backtrack_steps=3, sequence_keyframes=3)
+    cfg = LocalizationConfig(backtrack_steps=3, sequence_keyframes=3, keyframe_spacing_m=0.25)
     loc = SequenceLocalizer(topomap, NodeDescriptors(topomap, "test", 64), cfg)
-    rec = Recovery(loc, cfg, control_period_s=1.0, node_spacing_m=0.25)
+    rec = Recovery(loc, cfg, control_period_s=1.0)
     for v in (0.1, 0.25, 0.25, 0.25):  # only the last 3 are kept
         rec.record(Command(v, 0.05))
     rec.start()
@@ -145,14 +145,15 @@ def test_recovery_replays_commands_in_reverse_then_relocalizes():
     assert [(s.command.v_mps, s.command.omega_radps) for s in steps] == [(-0.25, -0.05)] * 3
     done = rec.step(d[6])
     assert done.phase is RecoveryPhase.TRACKING and done.relocalized_node == 6
-    assert rec.tries == 1
+    assert rec.tries == 0  # a successful recovery resets its tries
 
 
 def test_recovery_gives_up_after_its_tries_and_stops():
     topomap = _aliased_chain()
-    cfg = LocalizationConfig(backtrack_steps=1, sequence_keyframes=2, max_sequence_keyframes=2, max_recovery_tries=1)
+    cfg = LocalizationConfig(backtrack_steps=1, sequence_keyframes=2, max_sequence_keyframes=2, max_recovery_tries=1,
+                             keyframe_spacing_m=0.25)
     loc = SequenceLocalizer(topomap, NodeDescriptors(topomap, "test", 64), cfg)
-    rec = Recovery(loc, cfg, control_period_s=1.0, node_spacing_m=0.25)
+    rec = Recovery(loc, cfg, control_period_s=1.0)
     rec.record(Command(0.25, 0.0))
     rec.start()
     d = topomap.descriptors.vectors

@@ -73,7 +73,7 @@ def test_modulation_equations_hand_values():
     assert modulation_factors(0.8, 0.0, 0.8, 0.5) == (0.0, 0.0)
     assert modulation_factors(0.4, 0.25, 0.8, 0.5) == (0.5, 0.5)
     assert modulation_factors(0.0, 9.0, 0.8, 0.5) == (1.0, 1.0)
-    params, _, _ = modulate(0.4, 0.25, 0.8, p, m)
+    params, _, _ = modulate(0.4, 0.5 * m.delta_ref_m, 0.8, p, m)  # g_c = g_δ = 0.5
     assert params.scale == pytest.approx(p.scale_s0 - 0.5 * (p.scale_s0 - m.scale_min))
     assert params.tolerance == round(p.tolerance_n0 + 0.5 * (m.tolerance_max - p.tolerance_n0))
     assert params.horizon_m == pytest.approx(p.horizon_r0_m - 0.5 * (p.horizon_r0_m - m.horizon_min_m))
@@ -114,8 +114,7 @@ def test_edge_cases_are_safe():
     assert escape.omega_radps != 0.0 and escape.v_mps == pytest.approx(0.4 - CFG.max_accel_mps2 * 0.2)
     arrived = follower.command(planner.plan(np.zeros((0, 3)), np.array([0.02, 0.0]), DEFAULT), np.array([0.02, 0.0]))
     assert arrived.omega_radps == 0.0 and arrived.v_mps < escape.v_mps
-    turn = follower.command(blocked, np.array([1.0, -1.0]))  # blocked but the waypoint is to the right
-    assert turn.omega_radps < 0
+    assert np.sign(follower.command(blocked, np.array([1.0, -1.0])).omega_radps) == blocked.escape_sign
 
 
 @pytest.mark.parametrize("seed", range(5))

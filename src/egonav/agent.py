@@ -130,8 +130,7 @@ class EgoNavAgent:
         self.topomap, self.goal = topomap, int(goal_node)
         self.nodes = NodeDescriptors(topomap, self.vpr.name, self.vpr.dim)
         self.localizer = SequenceLocalizer(topomap, self.nodes, self.config.localization)
-        self.recovery = Recovery(self.localizer, self.config.localization, control_period_s=self.dt,
-                                 node_spacing_m=self.config.topomap.node_spacing_m)
+        self.recovery = Recovery(self.localizer, self.config.localization, control_period_s=self.dt)
         self.tracker: PathTracker | None = None
         if start_node is not None:
             self._replan(int(start_node))
@@ -175,7 +174,7 @@ class EgoNavAgent:
         self._last_track = track
         ms["localization"] = 1e3 * (time.perf_counter() - t0)
         if track.jump and self.config.localization.recovery:
-            self.recovery.start()
+            self.recovery.start(track.matched_node)
             return self._recovering(descriptor, obs, ms, t0, track)
         if track.reached_goal and not self._goal_still_ahead(obs, track):
             return self._finish(obs, Command.stop(), ms, "goal reached", track)
@@ -227,6 +226,7 @@ class EgoNavAgent:
             return self._finish(obs, Command.stop(), ms, "recovery failed: localization lost", track)
         if result.relocalized_node is not None:
             self._replan(result.relocalized_node)
+            self.predictor.reset()
         command = result.command or Command.stop()
         self.follower.v = command.v_mps
         self._last_command = command

@@ -16,6 +16,7 @@ from enum import Enum
 
 import numpy as np
 from scipy.sparse import csr_matrix, identity
+from scipy.sparse.csgraph import dijkstra
 
 from egonav.observation import Command
 from egonav.params import ConfigError, StageConfig, param
@@ -63,7 +64,12 @@ class LocalizationConfig(StageConfig):
                                  source="our choice (2 s at 5 Hz)", lo=0, hi=1000)
     sequence_keyframes: int = param(5, doc="keyframes of the short sequence matched against the whole map",
                                     source="our choice", lo=1, hi=100)
-    max_recovery_tries: int = param(3, doc="recoveries allowed per episode before the agent stops safely",
+    recovery_radius_hops: int = param(
+        24, doc="recovery relocalizes among the nodes this many graph steps from the last trusted match",
+        unit="nodes", source="our choice (6 m at 0.25 m spacing; the paper searches the whole map)", lo=1, hi=100000)
+    keyframe_spacing_m: float = param(0.125, doc="a recovery keyframe is kept after this much replayed or crept motion",
+                                      unit="m", source="our choice (half the node spacing)", lo=0.01, hi=5.0)
+    max_recovery_tries: int = param(3, doc="tries of one recovery before the agent stops safely",
                                     source="our choice", lo=0, hi=100)
     sequence_hops: int = param(2, doc="largest graph step between consecutive keyframes in sequence matching",
                                unit="nodes", source="SeqLoc design h_max ≈ 2", lo=1, hi=10)
@@ -212,6 +218,7 @@ class SequenceLocalizer:
         n = topomap.num_nodes
         e = topomap.edges
         adj = csr_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), shape=(n, n))
+        self._adjacency = adj
         step = (adj + identity(n, format="csr")).astype(bool).astype(np.int32)
         reach = step.copy()
         for _ in range(config.sequence_hops - 1):
@@ -223,8 +230,13 @@ class SequenceLocalizer:
             excl = (excl @ step).astype(bool).astype(np.int32)
         self._exclusion = excl.tocsr()
 
-    def match(self, keyframes: np.ndarray) -> SequenceMatch:
-        """Match (L, D) keyframe descriptors, oldest first."""
+    def nodes_within(self, node: int, hops: int) -> np.ndarray:
+        """Boolean mask of the nodes at most ``hops`` graph steps from ``node``."""
+        dist = dijkstra(self._adjacency, directed=False, indices=int(node), unweighted=True, limit=hops + 0.5)
+        return np.isfinite(dist)
+
+    def match(self, keyframes: np.ndarray, allowed: np.ndarray | None = None) -> SequenceMatch:
+        """Match (L, D) keyframe descriptors, oldest first; ``allowed`` restricts the end node (a mask)."""
         q = np.atleast_2d(np.asarray(keyframes, dtype=np.float32))
         if len(q) == 0:
             raise ValueError("no keyframes to match")
@@ -236,10 +248,13 @@ class SequenceLocalizer:
         for j in range(1, len(z)):
             acc = z[j] + np.minimum.reduceat(acc[indices], indptr[:-1])
         score = acc / len(z)
+        if allowed is not None:
+            score = np.where(allowed, score, np.inf)
         best = int(np.argmin(score))
         near = np.zeros(len(score), dtype=bool)
         near[self._exclusion[best].indices] = True
-        runner_up = float(score[~near].min()) if (~near).any() else float("inf")
+        elsewhere = score[~near]
+        runner_up = float(elsewhere.min()) if elsewhere.size else float("inf")
         accepted = runner_up - float(score[best]) >= self.config.sequence_margin
         return SequenceMatch(best, float(score[best]), runner_up, bool(accepted), len(z))
 
@@ -270,34 +285,39 @@ class Recovery:
 
     While TRACKING, every executed command is recorded in a buffer of ``backtrack_steps``. ``start()``
     switches to BACKTRACKING: each cycle replays the newest buffered command negated, and the view is
-    kept as a keyframe whenever the replayed motion has covered one node spacing. When the buffer is
+    kept as a keyframe whenever the replayed motion has covered ``keyframe_spacing_m``. When the buffer is
     empty, RELOCALIZING matches the keyframes against the whole map; an ambiguous match creeps forward
     slowly collecting more keyframes (up to ``max_sequence_keyframes``; the agent checks that the way ahead is
-free and calls :meth:`abandon` otherwise). Success returns to TRACKING with
+free and calls :meth:`abandon` otherwise). When the search is restricted to the neighbourhood of the last
+trusted match, the best end node of a full sequence is kept even without the margin. Success returns to
+TRACKING with
     the recovered node; a try that ends ambiguous counts against ``max_recovery_tries``, after which the
     phase is FAILED and the agent stops.
     """
 
     CREEP = Command(0.1, 0.0)
 
-    def __init__(self, localizer: SequenceLocalizer, config: LocalizationConfig, *, control_period_s: float,
-                 node_spacing_m: float) -> None:
+    def __init__(self, localizer: SequenceLocalizer, config: LocalizationConfig, *, control_period_s: float) -> None:
         self.localizer, self.config = localizer, config
-        self.dt, self.spacing = control_period_s, node_spacing_m
+        self.dt, self.spacing = control_period_s, config.keyframe_spacing_m
         self.phase = RecoveryPhase.TRACKING
         self.tries = 0
         self._buffer: deque[Command] = deque(maxlen=max(config.backtrack_steps, 1))
         self._keyframes: list[np.ndarray] = []
         self._travel = 0.0
         self._target = config.sequence_keyframes
+        self._prior: np.ndarray | None = None
 
     def record(self, command: Command) -> None:
         """Remember a command executed while tracking."""
         if self.phase is RecoveryPhase.TRACKING and self.config.backtrack_steps > 0:
             self._buffer.append(command)
 
-    def start(self) -> None:
-        """A jump was detected: begin a recovery try (or fail when the tries are used up)."""
+    def start(self, last_node: int | None = None) -> None:
+        """A jump was detected: begin a recovery try (or fail when the tries are used up). ``last_node`` is
+        the last trusted match; relocalization then searches within ``recovery_radius_hops`` of it."""
+        if last_node is not None:
+            self._prior = self.localizer.nodes_within(last_node, self.config.recovery_radius_hops)
         if self.tries >= self.config.max_recovery_tries:
             self.phase = RecoveryPhase.FAILED
             return
@@ -325,9 +345,11 @@ free and calls :meth:`abandon` otherwise). Success returns to TRACKING with
                 return RecoveryStep(self.phase, Command(-cmd.v_mps, -cmd.omega_radps))
             self.phase = RecoveryPhase.RELOCALIZING
         if len(self._keyframes) >= min(self._target, self.config.max_sequence_keyframes):
-            match = self.localizer.match(np.stack(self._keyframes))
-            if match.accepted:
+            match = self.localizer.match(np.stack(self._keyframes), self._prior)
+            settled = self._prior is not None and len(self._keyframes) >= self.config.max_sequence_keyframes
+            if match.accepted or settled:  # near the last trusted match, the best of a full sequence is kept
                 self.phase = RecoveryPhase.TRACKING
+                self.tries = 0  # the tries count within one recovery
                 self._buffer.clear()
                 return RecoveryStep(self.phase, Command.stop(), match.node, match)
             if len(self._keyframes) >= self.config.max_sequence_keyframes:

@@ -15,6 +15,7 @@ from egonav.config import preset
 from egonav.perception.birdseye import birdseye_grid
 from egonav.sim.env import NavigationEnv
 from egonav.viz.debug_panel import save_debug_panel
+from egonav.viz.movie import save_gif
 from egonav.viz.refinement_panel import save_refinement_panel
 from egonav.viz.trajectory import save_trajectory_plot
 from egonav.vpr import make_backend
@@ -23,6 +24,7 @@ __all__ = ["run_demo"]
 
 DEMO_LEVEL, DEMO_SEED = "medium", 0
 PANELS = 4
+MOVIE_EVERY = 2  # every second camera frame goes into the GIF
 
 
 def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], None] = print) -> dict:
@@ -44,11 +46,13 @@ def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], N
     agent.reset(world.topomap, episode.goal_node)
     obs = env.reset()
     limit = int(np.ceil((options.step_limit_factor * episode.geodesic_m / config.planner.speed_v0_mps + 20.0) / dt))
-    trajectory, traces, frames = [env.pose[:2].copy()], [], []
+    trajectory, traces, frames, movie = [env.pose[:2].copy()], [], [], []
     stop_reason = "step limit"
     for _ in range(limit):
         command, trace = agent.step(obs)
         traces.append(trace)
+        if len(traces) % MOVIE_EVERY == 1:
+            movie.append(obs.rgb)
         if trace.refinement is not None and trace.plan is not None:
             frames.append((len(traces) - 1, obs))
         if trace.done:
@@ -77,6 +81,7 @@ def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], N
                          np.array(trajectory), np.array([c.xy for c in env.collisions]).reshape(-1, 2),
                          np.array(episode.goal_xy),
                          f"{preset_name} · {episode.scene_name} · {'success' if success else stop_reason}, SPL {spl:.2f}")
+    save_gif(out_dir / "episode.gif", movie, fps=robot.control_rate_hz / MOVIE_EVERY)
     for k, (index, frame) in enumerate(frames[:: max(1, len(frames) // PANELS)][:PANELS]):
         trace = traces[index]
         subgoal_rgb = world.topomap.views[world.topomap.views_of(trace.subgoal_node)[0]].rgb
@@ -96,6 +101,6 @@ def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], N
             echo(f"  {s:13s} {np.mean(stage_ms[s]):6.2f} ms  (median {np.median(stage_ms[s]):.2f})")
     total = [sum(t.stage_ms.values()) for t in traces]
     echo(f"  {'agent step':13s} {np.mean(total):6.2f} ms  (median {np.median(total):.2f})")
-    echo(f"\nwrote {out_dir}/trajectory.png, {min(PANELS, len(frames))} debug and refinement panels, and the tables "
+    echo(f"\nwrote {out_dir}/trajectory.png, episode.gif, {min(PANELS, len(frames))} debug and refinement panels, and the tables "
          f"(tables.md) in {time.perf_counter() - started:.0f} s")
     return record

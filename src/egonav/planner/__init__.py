@@ -81,5 +81,6 @@ class ModulationConfig(StageConfig):
                                  lo=0.1, hi=50.0)
     speed_min_mps: float = param(0.15, doc="V_min, speed at max(g_c, g_δ) = 1", unit="m/s", source="our choice",
                                  lo=0.0, hi=5.0)
-    delta_ref_m: float = param(0.5, doc="δ_ref, correction magnitude at which g_δ saturates", unit="m",
-                               source="our choice (2 candidate spacings)", lo=0.0, lo_open=True, hi=10.0)
+    delta_ref_m: float = param(1.0, doc="δ_ref, correction magnitude at which g_δ saturates", unit="m",
+                               source="our choice (4 candidate spacings; the paper publishes no value)",
+                               lo=0.0, lo_open=True, hi=10.0)

@@ -20,7 +20,6 @@ from egonav.planner.falco import PlanResult
 
 __all__ = ["PathFollower"]
 
-BLOCKED_TURN_RAD = math.radians(10.0)
 ESCAPE_TURN_RAD = math.radians(30.0)
 
 
@@ -42,7 +41,7 @@ class PathFollower:
     def command(self, plan: PlanResult, waypoint: np.ndarray) -> Command:
         c = self.config
         bearing = math.atan2(float(waypoint[1]), float(waypoint[0])) if np.isfinite(waypoint[:2]).all() else 0.0
-        if plan.status == "blocked" and abs(bearing) <= BLOCKED_TURN_RAD:
+        if plan.status == "blocked":
             bearing = plan.escape_sign * ESCAPE_TURN_RAD  # the way ahead is shut: turn to the more open side
         if plan.status in ("turn", "blocked"):  # a disc turning in place sweeps no new space: always safe
             self._ramp(0.0)

@@ -20,7 +20,6 @@ def save_trajectory_plot(path: Path, scene: Scene, free: FreeSpace, topomap: Top
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     def overlay(ax):
         xy = topomap.poses[route, :2]

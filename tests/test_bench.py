@@ -1,0 +1,55 @@
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from egonav.bench.report import sr_interval, summarise, write_reports
+from egonav.cli import main
+
+
+def test_wilson_interval_hand_values():
+    lo, hi = sr_interval(15, 30)
+    assert lo == pytest.approx(0.332, abs=1e-3) and hi == pytest.approx(0.668, abs=1e-3)
+    assert sr_interval(0, 30)[0] == 0.0 and sr_interval(30, 30)[1] == pytest.approx(1.0)
+
+
+def _record(preset, level, success, spl, seed=0):
+    return {"preset": preset, "predictor": "default", "level": level, "seed": seed, "dynamic": False,
+            "lighting_shift": False, "success": success, "spl": spl, "success_radius_m": 1.0,
+            "stage_ms": {"localization": 1.0, "prediction": 0.5, "perception": None, "refinement": None,
+                         "planning": 2.0}}
+
+
+def test_tables_count_and_average(tmp_path):
+    records = [_record("egonav", "short", True, 0.8), _record("egonav", "short", False, 0.0, 1),
+               _record("placenav", "short", True, 1.0)]
+    assert summarise(records[:2])["sr"] == 50.0 and summarise(records[:2])["spl"] == pytest.approx(40.0)
+    text = write_reports(records, tmp_path)
+    assert "Table II" in text and "| egonav | 50.0 [" in text and "(n=2)" in text and "success radius 1 m" in text
+    assert (tmp_path / "table2_main.csv").exists() and (tmp_path / "table6_latency.md").exists()
+    assert "Table IV" in text  # placenav and egonav are both rows of the progressive ablation
+
+
+def test_bench_cli_appends_resumes_and_reports(tmp_path):
+    runner = CliRunner()
+    args = ["bench", "--presets", "placenav", "--levels", "short", "--episodes", "1", "--workers", "1",
+            "--out", str(tmp_path)]
+    first = runner.invoke(main, args)
+    assert first.exit_code == 0, first.output
+    lines = (tmp_path / "results.jsonl").read_text().splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["preset"] == "placenav"
+    again = runner.invoke(main, args)
+    assert again.exit_code == 2 and "--resume" in again.output  # nothing already written is overwritten
+    resumed = runner.invoke(main, args + ["--resume", "--seeds", "0,1"])
+    assert resumed.exit_code == 0, resumed.output
+    assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 1  # --episodes 1: seed 0 only, done
+    with open(tmp_path / "results.jsonl", "a") as f:
+        f.write('{"truncated": ')  # an interrupted write
+    report = runner.invoke(main, ["report", str(tmp_path)])
+    assert report.exit_code == 0, report.output
+    assert (tmp_path / "plots" / "placenav_short_000.png").exists()
+
+
+def test_bench_cli_rejects_unknown_names(tmp_path):
+    result = CliRunner().invoke(main, ["bench", "--presets", "teleport", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "unknown preset 'teleport'" in result.output
