@@ -24,7 +24,13 @@ def main() -> None:
     args = parser.parse_args()
     rng = np.random.default_rng(0)
     query = SubgoalQuery(rng.integers(0, 255, (240, 320, 3), dtype=np.uint8), Pose2D(0, 0, 0), Pose2D(1, 0.2, 0.1))
-    rows = [("map-poses (weight-free default)", time_ms(lambda: MapPosePredictor().predict(query), 1000)[0], "≤ 0.1 ms")]
+    rows = [("map-poses (weight-free default), poses only", time_ms(lambda: MapPosePredictor().predict(query), 1000)[0],
+             "≤ 0.1 ms")]
+    compass = MapPosePredictor(fx=160.0)
+    compass.push(query.image, 0.0)
+    with_image = SubgoalQuery(query.image, query.matched_pose, query.subgoal_pose, np.roll(query.image, 7, axis=1))
+    rows.append(("map-poses with the visual compass (320×240)", time_ms(lambda: compass.predict(with_image), 300)[0],
+                 "≤ 0.1 ms"))
     import torch
 
     from egonav.prediction.gnm import GNM, GnmPredictor, preprocess_frames, torch_runner

@@ -36,3 +36,23 @@ def test_pd_controller_hand_values():
 def test_pd_controller_rejects_nan():
     with pytest.raises(ValueError, match="finite"):
         pd_command(np.array([np.nan, 0.0]), 0.2, 0.4)
+
+
+def test_visual_compass_recovers_a_horizontal_shift():
+    from egonav.prediction.map_poses import heading_offset
+
+    rng = np.random.default_rng(0)
+    reference = rng.integers(0, 255, (48, 160, 3), dtype=np.uint8)
+    shifted = np.roll(reference, 10, axis=1)  # content moved 10 px right: the robot turned left
+    assert heading_offset(shifted, reference, fx=80.0) == pytest.approx(math.atan2(10, 80), abs=1e-9)
+    assert heading_offset(np.roll(reference, -6, axis=1), reference, fx=80.0) == pytest.approx(math.atan2(-6, 80))
+    assert heading_offset(reference[:, :100], reference, fx=80.0) == 0.0
+
+
+def test_compass_corrects_the_waypoint_heading():
+    rng = np.random.default_rng(1)
+    view = rng.integers(0, 255, (48, 160, 3), dtype=np.uint8)
+    p = MapPosePredictor(fx=80.0)
+    p.push(np.roll(view, 10, axis=1), 0.0)  # robot turned left of the matched view
+    out = p.predict(SubgoalQuery(IMG, Pose2D(0, 0, 0), Pose2D(1.0, 0.0, 0.0), view))
+    assert out.waypoint[1] < 0  # the subgoal straight ahead of the view lies to the robot's right

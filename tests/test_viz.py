@@ -16,11 +16,12 @@ def test_planner_panel_and_gif(tmp_path):
     points = np.array([(1.5, y, 0.3) for y in np.arange(-1, 1, 0.05)])
     plan = FalcoPlanner(cfg, 90.0).plan(points, np.array([2.5, 0.5]), default_params(cfg))
     save_planner_panel(tmp_path / "plan.png", points, plan, np.array([2.5, 0.5]), 90.0)
-    assert Image.open(tmp_path / "plan.png").size[0] > 300
+    with Image.open(tmp_path / "plan.png") as png:
+        assert png.size[0] > 300
     frames = [np.full((24, 32, 3), i * 40, np.uint8) for i in range(4)]
     save_gif(tmp_path / "e.gif", frames, fps=2.5)
-    gif = Image.open(tmp_path / "e.gif")
-    assert gif.n_frames == 4 and gif.info["duration"] == 400
+    with Image.open(tmp_path / "e.gif") as gif:
+        assert gif.n_frames == 4 and gif.info["duration"] == 400
 
 
 def test_descriptor_inputs_are_checked():

@@ -60,7 +60,7 @@ _WORLDS: dict[tuple, World] = {}
 
 
 def _world(family: str, seed: int, options: RunOptions, backend) -> World:
-    key = (family, seed, options.dynamic)
+    key = (family, seed, options.dynamic, options.robot, options.cache_dir)
     if key not in _WORLDS:
         cache = Path(options.cache_dir) if options.cache_dir else None
         _WORLDS[key] = load_world(family, seed, options.robot, backend, cache,

@@ -24,7 +24,8 @@ _GREY = np.array([0.299, 0.587, 0.114], dtype=np.float32)
 
 
 def _edge_profile(rgb: np.ndarray) -> np.ndarray:
-    grey = rgb.astype(np.float32) @ _GREY
+    """Zero-mean, unit-norm column profile of horizontal intensity change (every 4th row)."""
+    grey = rgb[::4].astype(np.float32) @ _GREY
     profile = np.abs(np.diff(grey, axis=1)).sum(axis=0)
     profile -= profile.mean()
     return profile / (np.linalg.norm(profile) + 1e-9)
@@ -32,21 +33,19 @@ def _edge_profile(rgb: np.ndarray) -> np.ndarray:
 
 def heading_offset(current: np.ndarray, reference: np.ndarray, fx: float, max_shift_fraction: float = 0.25) -> float:
     """Yaw of the current view relative to the reference view (rad, CCW positive) from the column shift
-    that best aligns their vertical-edge profiles; 0 when the images differ in size."""
+    that best aligns their vertical-edge profiles (mean product over the overlap); 0 when the images
+    differ in size."""
     if current.shape != reference.shape:
         return 0.0
     a, b = _edge_profile(current), _edge_profile(reference)
     width = len(a)
-    best, best_score = 0, -np.inf
-    for shift in range(-int(width * max_shift_fraction), int(width * max_shift_fraction) + 1):
-        # content of the reference at column u appears at column u + shift in the current view
-        if shift >= 0:
-            score = float(a[shift:] @ b[:width - shift]) / (width - shift)
-        else:
-            score = float(a[:shift] @ b[-shift:]) / (width + shift)
-        if score > best_score:
-            best, best_score = shift, score
-    return float(np.arctan2(best, fx))
+    # full[k] = Σ a[i + shift] b[i] with shift = k − (width − 1): the reference's column u appears at u + shift
+    full = np.correlate(a, b, mode="full")
+    shifts = np.arange(-(width - 1), width)
+    limit = int(width * max_shift_fraction)
+    keep = np.abs(shifts) <= limit
+    score = full[keep] / (width - np.abs(shifts[keep]))
+    return float(np.arctan2(shifts[keep][int(np.argmax(score))], fx))
 
 
 class MapPosePredictor:
