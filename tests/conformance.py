@@ -9,7 +9,16 @@ from pathlib import Path
 
 import numpy as np
 
-CONFORMANCE = Path(__file__).resolve().parents[2] / "shared" / "conformance"
+def _find_conformance() -> Path:
+    """The fixtures folder ``shared/conformance`` beside (or above) the repository."""
+    for parent in Path(__file__).resolve().parents:
+        candidate = parent / "shared" / "conformance"
+        if candidate.is_dir():
+            return candidate
+    return Path(__file__).resolve().parents[2] / "shared" / "conformance"
+
+
+CONFORMANCE = _find_conformance()
 
 
 def manifest(name: str, variant: str) -> list[tuple[str, tuple[int, ...], str]]:
