@@ -16,6 +16,7 @@ import argparse
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import shortest_path
+from timing import time_ms
 
 from egonav.localization import LocalizationConfig, PathTracker, SequenceLocalizer
 from egonav.sim.collect import collect_map
@@ -25,7 +26,6 @@ from egonav.sim.robot import RobotConfig
 from egonav.topomap import DescriptorSet, MapView, TopoMap
 from egonav.vpr import make_backend
 from egonav.vpr.matching import NodeDescriptors, describe_map
-from timing import time_ms
 
 CONDITIONS = {"same light": (Lighting(), 0.0), "shifted light": (Lighting.shifted(), 0.0),
               "0.15 m offset": (Lighting(), 0.15)}

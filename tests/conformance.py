@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+
 def _find_conformance() -> Path:
     """The fixtures folder ``shared/conformance`` beside (or above) the repository."""
     for parent in Path(__file__).resolve().parents:

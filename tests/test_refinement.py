@@ -2,6 +2,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy.ndimage import distance_transform_edt
 
 from egonav.geometry import GridSpec, Pose2D
 from egonav.perception.base import Segmentation
@@ -17,7 +18,6 @@ from egonav.refinement import (
     skeleton_candidates,
     weighted_clearance,
 )
-from scipy.ndimage import distance_transform_edt
 
 CFG = RefinementConfig()
 

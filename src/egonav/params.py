@@ -13,7 +13,7 @@ import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-__all__ = ["ConfigError", "StageConfig", "param", "config_from_mapping", "config_to_mapping", "describe_field"]
+__all__ = ["ConfigError", "StageConfig", "config_from_mapping", "config_to_mapping", "describe_field", "param"]
 
 C = TypeVar("C", bound="StageConfig")
 

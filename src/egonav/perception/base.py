@@ -13,7 +13,7 @@ class Segmentation:
     """traversable: H×W bool; confidence: H×W float32 in [0, 1], the estimated P(traversable) (0 where
     depth is invalid for geometric segmenters); classes: H×W class map where the backend has classes."""
 
-    __slots__ = ("traversable", "confidence", "classes")
+    __slots__ = ("classes", "confidence", "traversable")
 
     def __init__(self, traversable: np.ndarray, confidence: np.ndarray, classes: np.ndarray | None = None) -> None:
         self.traversable, self.confidence, self.classes = traversable, confidence, classes

@@ -26,7 +26,7 @@ from egonav.geometry import CameraMount, GridSpec, PinholeCamera, pixel_rays_bas
 from egonav.perception import PerceptionConfig
 from egonav.perception.base import Segmentation
 
-__all__ = ["BirdsEyeGrid", "UNSEEN", "TRAVERSABLE", "OBSTACLE", "birdseye_grid"]
+__all__ = ["OBSTACLE", "TRAVERSABLE", "UNSEEN", "BirdsEyeGrid", "birdseye_grid"]
 
 UNSEEN, TRAVERSABLE, OBSTACLE = 0, 1, 2
 
