@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from egonav.config import AgentConfig, preset, require_implemented
+from egonav.config import AgentConfig, StageNotImplementedError, preset, require_implemented
 from egonav.geometry import CameraMount, PinholeCamera, Pose2D
 from egonav.localization import PathTracker, Recovery, RecoveryPhase, SequenceLocalizer, TrackStep, views_along
 from egonav.observation import Command, Observation
@@ -89,8 +89,7 @@ def make_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: Camer
         return SimLabelSegmenter()
     if config.segmenter == "onnx":
         raise ValueError("the onnx segmenter needs a traversable-class list: build OnnxSegmenter and pass it")
-    require_implemented(AgentConfig(perception=config), f"segmenter {config.segmenter!r}")
-    raise AssertionError("unreachable")  # pragma: no cover
+    raise StageNotImplementedError(f"segmenter {config.segmenter!r} is not implemented in this egonav yet")
 
 
 def _central_depth(depth: np.ndarray) -> float:
