@@ -80,3 +80,24 @@ def test_onnx_segmenter_runs_a_users_model(tmp_path):
     assert seg.classes.shape == (48, 64)
     with pytest.raises(ValueError, match="outside the model's 2 classes"):
         OnnxSegmenter(path, traversable_classes=[5]).segment(np.zeros((48, 64, 3), np.uint8), depth)
+
+
+def test_cli_segment_writes_mask_and_confidence(tmp_path):
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from egonav.cli import main
+
+    depth = _floor_depth()
+    np.save(tmp_path / "d.npy", depth)
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "rgb.png")
+    result = CliRunner().invoke(main, ["segment", "--rgb", str(tmp_path / "rgb.png"), "--depth", str(tmp_path / "d.npy"),
+                                       "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    mask = np.load(tmp_path / "out" / "traversable.npy")
+    assert mask.shape == (48, 64) and mask[40:].all()
+    assert (tmp_path / "out" / "confidence.png").exists()
+    np.save(tmp_path / "bad.npy", np.zeros((10, 10), np.float32))
+    bad = CliRunner().invoke(main, ["segment", "--rgb", str(tmp_path / "rgb.png"), "--depth", str(tmp_path / "bad.npy"),
+                                    "--out", str(tmp_path / "o2")])
+    assert bad.exit_code == 2 and "depth is 10×10, the image 64×48" in bad.output

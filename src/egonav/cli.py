@@ -156,6 +156,57 @@ def vpr_embed(backend: str, checkpoint: Path | None, out_file: Path, images: tup
     click.echo(f"wrote {out_file}: {vectors.shape[0]}×{vectors.shape[1]} ({model.name})")
 
 
+@main.command("segment")
+@click.option("--backend", type=click.Choice(["ground-plane", "onnx"]), default="ground-plane", show_default=True)
+@click.option("--checkpoint", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="ONNX model (backend onnx).")
+@click.option("--traversable-classes", default="", help="Comma-separated class ids that are traversable (onnx).")
+@click.option("--rgb", "rgb_path", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path))
+@click.option("--depth", "depth_path", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="Depth as .npy (metres) or 16-bit PNG (millimetres).")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--hfov", type=float, default=90.0, show_default=True, help="Horizontal field of view (deg).")
+@click.option("--camera-height", type=float, default=0.88, show_default=True, help="Camera height above the floor (m).")
+@click.option("--pitch", type=float, default=20.0, show_default=True, help="Camera pitch below the horizon (deg).")
+def segment(backend: str, checkpoint: Path | None, traversable_classes: str, rgb_path: Path, depth_path: Path,
+            out_dir: Path, hfov: float, camera_height: float, pitch: float) -> None:
+    """Segment one RGB-D frame: traversable mask and confidence (and the class map) as PNG and NPY."""
+    from PIL import Image
+
+    from egonav.geometry import CameraMount, PinholeCamera
+    from egonav.topomap.io import read_depth, read_rgb
+
+    try:
+        rgb, depth = read_rgb(rgb_path), read_depth(depth_path)
+        if depth.shape != rgb.shape[:2]:
+            raise ValueError(f"depth is {depth.shape[1]}×{depth.shape[0]}, the image {rgb.shape[1]}×{rgb.shape[0]}")
+        if backend == "ground-plane":
+            from egonav.perception.ground_plane import GroundPlaneSegmenter
+
+            camera = PinholeCamera.from_fov(rgb.shape[1], rgb.shape[0], hfov)
+            segmenter = GroundPlaneSegmenter(camera, CameraMount(height_m=camera_height, pitch_down_deg=pitch))
+        else:
+            if checkpoint is None or not traversable_classes:
+                raise ValueError("the onnx backend needs --checkpoint MODEL.onnx and --traversable-classes")
+            from egonav.perception.onnx_segmenter import OnnxSegmenter
+
+            segmenter = OnnxSegmenter(checkpoint, [int(c) for c in _csv(traversable_classes)])
+        result = segmenter.segment(rgb, depth)
+    except ValueError as err:
+        _fail(str(err))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    np.save(out_dir / "traversable.npy", result.traversable)
+    np.save(out_dir / "confidence.npy", result.confidence)
+    Image.fromarray((result.traversable * 255).astype(np.uint8)).save(out_dir / "traversable.png")
+    Image.fromarray(np.round(result.confidence * 255).astype(np.uint8)).save(out_dir / "confidence.png")
+    written = "traversable and confidence"
+    if result.classes is not None:
+        np.save(out_dir / "classes.npy", result.classes)
+        Image.fromarray(result.classes.astype(np.uint8)).save(out_dir / "classes.png")
+        written += " and classes"
+    click.echo(f"wrote {written} (.png, .npy) to {out_dir}: {result.traversable.mean():.0%} of pixels traversable")
+
+
 @main.group("export")
 def export_group() -> None:
     """Export learned models to ONNX."""
