@@ -207,6 +207,29 @@ def segment(backend: str, checkpoint: Path | None, traversable_classes: str, rgb
     click.echo(f"wrote {written} (.png, .npy) to {out_dir}: {result.traversable.mean():.0%} of pixels traversable")
 
 
+@main.group("dataset")
+def dataset_group() -> None:
+    """Training data from the simulator."""
+
+
+@dataset_group.command("export")
+@click.option("--scenes", type=click.IntRange(min=1), required=True, help="Number of scenes (families in turn).")
+@click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
+@click.option("--per-scene", type=click.IntRange(min=1), default=2, show_default=True, help="Trajectories per scene.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int) -> None:
+    """Drive the simulator and write trajectories in the GNM/ViNT training layout (resumable)."""
+    from tqdm import tqdm
+
+    from egonav.sim.dataset import export_dataset
+
+    bar = tqdm(total=scenes * per_scene, unit="trajectory")
+    folders = export_dataset(out_dir, scenes, trajectories_per_scene=per_scene, seed=seed,
+                             progress=lambda message: (bar.update(1), bar.set_postfix_str(message)))
+    bar.close()
+    click.echo(f"{len(folders)} trajectories in {out_dir} (see {out_dir / 'dataset.yaml'})")
+
+
 @main.group("export")
 def export_group() -> None:
     """Export learned models to ONNX."""
