@@ -120,7 +120,9 @@ def load_state_dict_file(path: str | Path, *, model_key: str = "model") -> dict[
             obj = _load_pickled_model(path)
         except (zipfile.BadZipFile, KeyError, pickle.UnpicklingError, EOFError, StopIteration) as err2:
             raise CheckpointError(f"{path}: not a readable torch checkpoint: {err2}") from None
-    if isinstance(obj, dict) and model_key in obj and not isinstance(obj[model_key], (dict, torch.Tensor)):
+    if isinstance(obj, dict) and isinstance(obj.get(model_key), dict):
+        obj = obj[model_key]  # our own training checkpoints: {"model": state_dict, "optimizer": …, "epoch": …}
+    elif isinstance(obj, dict) and model_key in obj and not isinstance(obj[model_key], torch.Tensor):
         obj = _state_of_stub_module(obj[model_key])
     elif isinstance(obj, dict) and isinstance(obj.get("state_dict"), dict):
         obj = obj["state_dict"]

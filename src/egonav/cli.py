@@ -230,6 +230,29 @@ def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int) -> Non
     click.echo(f"{len(folders)} trajectories in {out_dir} (see {out_dir / 'dataset.yaml'})")
 
 
+@main.group("train")
+def train_group() -> None:
+    """Train learned models (torch; CPU or GPU)."""
+
+
+@train_group.command("gnm")
+@click.option("--data", "data_dir", required=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
+              help="A folder written by `egonav dataset export` (or the official layout with a dataset.yaml).")
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path),
+              help="Checkpoint; training resumes from it when it exists.")
+@click.option("--epochs", type=click.IntRange(min=1), default=10, show_default=True)
+@click.option("--batch", type=click.IntRange(min=1), default=64, show_default=True)
+@click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:0, …")
+def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str) -> None:
+    """Train GNM with the official losses and goal sampling."""
+    from egonav.prediction.training import TrainConfig, train_gnm
+
+    try:
+        train_gnm(data_dir, out_file, TrainConfig(epochs=epochs, batch=batch, device=device), log=click.echo)
+    except ValueError as err:
+        _fail(str(err))
+
+
 @main.group("export")
 def export_group() -> None:
     """Export learned models to ONNX."""

@@ -1,0 +1,138 @@
+"""Training GNM on trajectories in the official layout (``egonav dataset export``), in plain torch.
+
+Samples follow the official recipe (``vint_train`` data and loss, as described in the reference sheet):
+
+* a context of ``context_size`` past frames at 4 Hz plus the current one, oldest first;
+* the goal is the same trajectory's frame ``d`` steps ahead with d uniform in 1 … 20, or, with
+  probability 1/(20 + 1), a frame of another trajectory (a negative: distance label 20, no action);
+* actions: the next 5 positions in the current robot frame divided by the metric waypoint spacing,
+  with (cos, sin) of the relative yaw;
+* action mask: 2 < d < 10 and not a negative;
+* loss = α·1e-2·MSE(distance) + (1 − α)·masked MSE(actions), α = 0.5; Adam, lr 7e-4, betas (0.9, 0.98).
+
+Images are centre-cropped to 4:3, resized bicubic to 85×64 and ImageNet-normalised (the same function as
+deployment). Checkpoints (our own, resumable) hold the state_dict, the optimiser state and the epoch.
+"""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+import yaml
+from PIL import Image
+from torch.nn import functional as F
+
+from egonav.prediction.gnm import GNM, preprocess_frames
+
+__all__ = ["TrainConfig", "TrajectoryDataset", "gnm_loss", "train_gnm"]
+
+MAX_DIST, MIN_ACTION_DIST, MAX_ACTION_DIST = 20, 2, 10
+ALPHA = 0.5
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 10
+    batch: int = 64
+    lr: float = 7e-4
+    context_size: int = 5
+    len_traj_pred: int = 5
+    seed: int = 0
+    device: str = "cpu"
+
+
+class TrajectoryDataset(torch.utils.data.Dataset):
+    """Every frame with a full context and 5 future frames is a sample; goals are drawn per access."""
+
+    def __init__(self, root: Path, context_size: int = 5, len_traj_pred: int = 5, seed: int = 0) -> None:
+        root = Path(root)
+        info_path = root / "dataset.yaml"
+        if not info_path.is_file():
+            raise ValueError(f"{root}: not an exported dataset (no dataset.yaml)")
+        self.spacing = float(yaml.safe_load(info_path.read_text())["metric_waypoint_spacing"])
+        self.trajectories = []
+        for folder in sorted(p for p in root.iterdir() if p.is_dir() and (p / "traj_data.pkl").is_file()):
+            with open(folder / "traj_data.pkl", "rb") as f:
+                data = pickle.load(f)
+            self.trajectories.append((folder, np.asarray(data["position"]), np.asarray(data["yaw"])))
+        if not self.trajectories:
+            raise ValueError(f"{root}: no trajectory folders with traj_data.pkl")
+        self.context_size, self.len_traj_pred = context_size, len_traj_pred
+        self.index = [(t, i) for t, (_, pos, _) in enumerate(self.trajectories)
+                      for i in range(context_size, len(pos) - len_traj_pred)]
+        self.rng = np.random.default_rng(seed)
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def _frame(self, t: int, i: int) -> np.ndarray:
+        with Image.open(self.trajectories[t][0] / f"{i}.jpg") as img:
+            return np.asarray(img.convert("RGB"))
+
+    def __getitem__(self, k: int):
+        t, i = self.index[k]
+        _, pos, yaw = self.trajectories[t]
+        frames = [self._frame(t, j) for j in range(i - self.context_size, i + 1)]
+        negative = self.rng.random() < 1.0 / (MAX_DIST + 1) and len(self.trajectories) > 1
+        if negative:
+            other = int(self.rng.choice([u for u in range(len(self.trajectories)) if u != t]))
+            goal, dist = self._frame(other, int(self.rng.integers(len(self.trajectories[other][1])))), MAX_DIST
+        else:
+            d = int(self.rng.integers(1, MAX_DIST + 1))
+            d = min(d, len(pos) - 1 - i)
+            goal, dist = self._frame(t, i + d), d
+        c, s = np.cos(yaw[i]), np.sin(yaw[i])
+        delta = pos[i + 1:i + 1 + self.len_traj_pred] - pos[i]
+        local = np.stack([c * delta[:, 0] + s * delta[:, 1], -s * delta[:, 0] + c * delta[:, 1]], axis=1) / self.spacing
+        dyaw = yaw[i + 1:i + 1 + self.len_traj_pred] - yaw[i]
+        action = np.column_stack([local, np.cos(dyaw), np.sin(dyaw)]).astype(np.float32)
+        mask = float(MIN_ACTION_DIST < dist < MAX_ACTION_DIST and not negative)
+        return (torch.from_numpy(preprocess_frames(frames)[0]), torch.from_numpy(preprocess_frames([goal])[0]),
+                torch.tensor([float(dist)]), torch.from_numpy(action), torch.tensor(mask))
+
+
+def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
+    """α·1e-2·MSE(distance) + (1 − α)·masked MSE(actions) (masked mean / (mean mask + 1e-2))."""
+    dist_loss = F.mse_loss(dist_pred, dist)
+    per_sample = ((action_pred - action) ** 2).mean(dim=(1, 2))
+    action_loss = (per_sample * mask).mean() / (mask.mean() + 1e-2)
+    return ALPHA * 1e-2 * dist_loss + (1 - ALPHA) * action_loss
+
+
+def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path:
+    """Train (or resume training of) a GNM; the checkpoint at ``out`` is rewritten after every epoch."""
+    torch.manual_seed(config.seed)
+    dataset = TrajectoryDataset(data_dir, config.context_size, config.len_traj_pred, config.seed)
+    loader = torch.utils.data.DataLoader(dataset, batch_size=config.batch, shuffle=True, num_workers=0,
+                                         generator=torch.Generator().manual_seed(config.seed))
+    model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024).to(config.device)
+    optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, betas=(0.9, 0.98))
+    start = 0
+    if out.exists():
+        state = torch.load(out, map_location=config.device, weights_only=True)
+        model.load_state_dict(state["model"], strict=True)
+        optimiser.load_state_dict(state["optimizer"])
+        start = int(state["epoch"]) + 1
+        log(f"resuming from {out} after epoch {start - 1}")
+    for epoch in range(start, config.epochs):
+        model.train()
+        losses = []
+        for obs, goal, dist, action, mask in loader:
+            obs, goal = obs.to(config.device), goal.to(config.device)
+            dist_pred, action_pred = model(obs, goal)
+            loss = gnm_loss(dist_pred, action_pred, dist.to(config.device), action.to(config.device),
+                            mask.to(config.device))
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            losses.append(loss.item())
+        tmp = out.with_name(f".{out.name}.tmp")
+        torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
+                    "metric_waypoint_spacing": dataset.spacing}, tmp)
+        tmp.replace(out)
+        log(f"epoch {epoch}: mean loss {np.mean(losses):.4f} over {len(losses)} batches; saved {out}")
+    return out

@@ -1,0 +1,49 @@
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from click.testing import CliRunner  # noqa: E402
+
+from egonav.cli import main  # noqa: E402
+from egonav.prediction.gnm import load_gnm  # noqa: E402
+from egonav.prediction.training import MAX_DIST, TrajectoryDataset, gnm_loss  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def dataset_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data")
+    assert CliRunner().invoke(main, ["dataset", "export", "--scenes", "2", "--per-scene", "1", "--out",
+                                     str(root)]).exit_code == 0
+    return root
+
+
+def test_samples_follow_the_official_recipe(dataset_dir):
+    data = TrajectoryDataset(dataset_dir, seed=0)
+    obs, goal, dist, action, mask = data[0]
+    assert obs.shape == (18, 64, 85) and goal.shape == (3, 64, 85) and action.shape == (5, 4)
+    assert 1 <= float(dist) <= MAX_DIST
+    assert float(mask) == float(2 < float(dist) < 10)  # the first draw of this seed is not a negative
+    a = action.numpy()
+    np.testing.assert_allclose(np.hypot(a[:, 2], a[:, 3]), 1.0, atol=1e-6)  # (cos, sin)
+    assert (np.diff(a[:, 0]) > -0.5).all()  # positions move forward along the drive
+
+
+def test_loss_hand_value():
+    dist_pred, dist = torch.tensor([[3.0]]), torch.tensor([[1.0]])
+    action_pred, action = torch.ones(1, 5, 4), torch.zeros(1, 5, 4)
+    loss = gnm_loss(dist_pred, action_pred, dist, action, torch.tensor([1.0]))
+    assert float(loss) == pytest.approx(0.5 * 1e-2 * 4.0 + 0.5 * 1.0 / 1.01, rel=1e-6)
+
+
+def test_train_resumes_and_the_checkpoint_loads(dataset_dir, tmp_path):
+    out = tmp_path / "gnm.pt"
+    runner = CliRunner()
+    first = runner.invoke(main, ["train", "gnm", "--data", str(dataset_dir), "--out", str(out), "--epochs", "1",
+                                 "--batch", "32"])
+    assert first.exit_code == 0, first.output
+    second = runner.invoke(main, ["train", "gnm", "--data", str(dataset_dir), "--out", str(out), "--epochs", "2",
+                                  "--batch", "32"])
+    assert second.exit_code == 0 and "resuming" in second.output and "epoch 1:" in second.output
+    model = load_gnm(out)  # the predictor loads our training checkpoints strictly too
+    assert model.context_size == 5
