@@ -194,10 +194,8 @@ class EgoNavAgent:
         x, y = tm.poses[track.matched_node, :2]
         matched = Pose2D(float(x), float(y), tm.views[track.matched_view].yaw + self._turned_rad)
         sx, sy = tm.poses[track.subgoal_node, :2]
-        views = tm.views_of(track.subgoal_node)
         bearing = np.arctan2(sy - y, sx - x) if np.hypot(sx - x, sy - y) > 1e-6 else matched.yaw
-        yaws = np.array([tm.views[v].yaw for v in views])
-        best = views[int(np.argmin(np.abs((yaws - bearing + np.pi) % (2 * np.pi) - np.pi)))]
+        best = tm.view_facing(track.subgoal_node, bearing)
         return matched, Pose2D(float(sx), float(sy), tm.views[best].yaw), best
 
     def _goal_still_ahead(self, obs: Observation, track: TrackStep) -> bool:

@@ -169,10 +169,8 @@ class PathTracker:
         c = self.config
         self._pending += max(advance_nodes, 0.0)
         lo, hi = self.window()
-        if self.path_views is not None:
-            sims, views = self.nodes.similarity_of_views(descriptor, self.path_views[lo:hi + 1])
-        else:
-            sims, views = self.nodes.similarity_of(descriptor, self.path[lo:hi + 1])
+        candidates = self.path_views[lo:hi + 1] if self.path_views is not None else self.nodes.views_of(self.path[lo:hi + 1])
+        sims, views = self.nodes.similarity_of_views(descriptor, candidates)
         m_raw = lo + int(np.argmax(sims))
         jump = c.filtering and m_raw - (self.m + min(int(self._pending), c.j_max)) > c.j_max
         if not jump:

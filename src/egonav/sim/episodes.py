@@ -144,8 +144,7 @@ def _facing_pose(topomap: TopoMap, route: np.ndarray) -> np.ndarray:
     """The start node's position with the heading of its view that faces the route's first edge."""
     a, b = int(route[0]), int(route[1])
     bearing = np.arctan2(*(topomap.poses[b, :2] - topomap.poses[a, :2])[::-1])
-    yaws = np.array([topomap.views[v].yaw for v in topomap.views_of(a)])
-    yaw = yaws[int(np.argmin(np.abs((yaws - bearing + np.pi) % (2 * np.pi) - np.pi)))]
+    yaw = topomap.views[topomap.view_facing(a, bearing)].yaw
     return np.array([topomap.poses[a, 0], topomap.poses[a, 1], yaw])
 
 

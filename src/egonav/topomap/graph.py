@@ -121,6 +121,12 @@ class TopoMap:
         self._check_node(node)
         return np.flatnonzero(self.view_node == node).tolist()
 
+    def view_facing(self, node: int, bearing_rad: float) -> int:
+        """The view of ``node`` whose recorded heading is closest to ``bearing_rad`` (world frame)."""
+        views = self.views_of(node)
+        yaws = np.array([self.views[v].yaw for v in views])
+        return views[int(np.argmin(np.abs((yaws - bearing_rad + np.pi) % (2 * np.pi) - np.pi)))]
+
     def with_descriptors(self, descriptors: DescriptorSet) -> TopoMap:
         """The same map with a descriptor per view."""
         return TopoMap(self.poses, self.views, self.view_node, self.edges, descriptors)

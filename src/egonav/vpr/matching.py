@@ -55,22 +55,14 @@ class NodeDescriptors:
         views = q @ self.vectors.T  # (..., V)
         return np.maximum.reduceat(views, self._starts, axis=-1)
 
-    def similarity_of(self, query: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Best-view similarity of one query to a subset of nodes (cheap for a small window), and the
-        index (into the map's views) of each node's best view."""
-        q = self._check(query)
-        nodes = np.asarray(nodes)
+    def views_of(self, nodes: np.ndarray) -> list[np.ndarray]:
+        """For each node, the indices (into the map's views) of all its views."""
         ends = np.r_[self._starts[1:], len(self.view_node)]
-        sims = np.empty(len(nodes), dtype=np.float32)
-        views = np.empty(len(nodes), dtype=np.int64)
-        for k, n in enumerate(nodes):
-            scores = self.vectors[self._starts[n]:ends[n]] @ q
-            best = int(np.argmax(scores))
-            sims[k], views[k] = scores[best], self.view_order[self._starts[n] + best]
-        return sims, views
+        return [self.view_order[self._starts[n]:ends[n]] for n in np.asarray(nodes)]
 
     def similarity_of_views(self, query: np.ndarray, view_sets: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """Like :meth:`similarity_of`, each node restricted to the given views (indices into the map's views)."""
+        """Best similarity of one query to each of a few nodes, a node scoring by the best of the given views
+        (indices into the map's views), and the index of that view."""
         q = self._check(query)
         sims = np.empty(len(view_sets), dtype=np.float32)
         best_views = np.empty(len(view_sets), dtype=np.int64)
