@@ -53,3 +53,11 @@ def test_bench_cli_appends_resumes_and_reports(tmp_path):
 def test_bench_cli_rejects_unknown_names(tmp_path):
     result = CliRunner().invoke(main, ["bench", "--presets", "teleport", "--out", str(tmp_path)])
     assert result.exit_code == 2 and "unknown preset 'teleport'" in result.output
+
+
+def test_demo_writes_its_figures_and_tables(tmp_path):
+    result = CliRunner().invoke(main, ["demo", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    assert "per-stage latency" in result.output and "SPL" in result.output
+    for name in ("trajectory.png", "episode.gif", "step0_debug.png", "step0_refinement.png", "tables.md"):
+        assert (tmp_path / name).exists(), name

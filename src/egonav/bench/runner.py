@@ -13,21 +13,24 @@ import json
 import math
 import multiprocessing as mp
 import os
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from egonav.agent import STAGES, EgoNavAgent, make_predictor
+from egonav.agent import STAGES, EgoNavAgent, StepTrace, make_predictor
 from egonav.bench.world import World, load_world
 from egonav.config import preset
+from egonav.observation import Observation
 from egonav.sim.env import NavigationEnv
 from egonav.sim.episodes import EVAL_SCENES, Episode, sample_episode, scene_order
 from egonav.sim.render import Lighting
 from egonav.sim.robot import RobotConfig
 from egonav.vpr import make_backend
 
-__all__ = ["EpisodeSpec", "RunOptions", "episode_key", "read_results", "run_benchmark", "run_episode"]
+__all__ = ["EpisodeRun", "EpisodeSpec", "RunOptions", "episode_key", "read_results", "run_benchmark", "run_episode",
+           "simulate"]
 
 DYNAMIC_PEOPLE = 2
 
@@ -79,8 +82,24 @@ def find_episode(level: str, seed: int, options: RunOptions, backend) -> tuple[E
     raise ValueError(f"no evaluation scene has a {level} route for seed {seed}")
 
 
+@dataclass(eq=False)
+class EpisodeRun:
+    """A finished episode: its JSON record and the objects behind it (for figures)."""
+
+    record: dict
+    episode: Episode
+    world: World
+    agent: EgoNavAgent
+
+
 def run_episode(spec: EpisodeSpec, options: RunOptions) -> dict:
     """Run one episode and return its result record (JSON-serialisable)."""
+    return simulate(spec, options).record
+
+
+def simulate(spec: EpisodeSpec, options: RunOptions,
+             on_step: Callable[[Observation, StepTrace], None] | None = None) -> EpisodeRun:
+    """Run one episode, calling ``on_step(observation, trace)`` after every agent step."""
     config = preset(spec.preset)
     robot = options.robot
     backend = make_backend(config.vpr.backend, config.vpr.checkpoint)
@@ -99,6 +118,8 @@ def run_episode(spec: EpisodeSpec, options: RunOptions) -> dict:
     previous_phase = "tracking"
     for steps in range(1, limit + 1):
         command, trace = agent.step(obs)
+        if on_step is not None:
+            on_step(obs, trace)
         for stage, ms in trace.stage_ms.items():
             stage_ms[stage].append(ms)
         if trace.phase == "backtracking" and previous_phase == "tracking":
@@ -131,7 +152,7 @@ def run_episode(spec: EpisodeSpec, options: RunOptions) -> dict:
         record["trajectory"] = trajectory
         record["collision_xy"] = [list(c.xy) for c in env.collisions]
         record["route"] = agent.tracker.path.tolist() if agent.tracker is not None else []
-    return record
+    return EpisodeRun(record, episode, world, agent)
 
 
 def read_results(path: Path) -> list[dict]:
