@@ -6,7 +6,7 @@ from click.testing import CliRunner
 from PIL import Image
 
 from egonav.cli import main
-from egonav.sim.dataset import DATASET_SEED_BASE, FRAME_RATE_HZ
+from egonav.sim.dataset import DATASET_SEED_BASE, FRAME_RATE_HZ, drive
 
 
 def test_export_writes_the_gnm_layout_and_resumes(tmp_path):
@@ -30,3 +30,41 @@ def test_export_writes_the_gnm_layout_and_resumes(tmp_path):
     again = runner.invoke(main, ["dataset", "export", "--scenes", "1", "--per-scene", "1", "--out", str(tmp_path)])
     assert again.exit_code == 0 and (folder / "traj_data.pkl").stat().st_mtime_ns == stamp  # kept, not redone
     assert not list(tmp_path.glob(".*writing"))
+
+
+def _scene_drive(seed: int):
+    from egonav.sim.collect import tour_path
+    from egonav.sim.freespace import FreeSpace
+    from egonav.sim.layouts import generate_scene
+    from egonav.sim.robot import RobotConfig
+
+    scene = generate_scene("apartment", DATASET_SEED_BASE + 3)
+    robot = RobotConfig()
+    free = FreeSpace.from_scene(scene, robot.radius_m, robot.height_m)
+    rng = np.random.default_rng(seed)
+    path = tour_path(scene, free, rng)
+    return path, drive(path, free, rng), free
+
+
+def test_drives_include_recoveries_and_stay_in_free_space():
+    path, poses, free = _scene_drive(0)
+    assert free.is_free(poses[:, :2]).all()
+    off_route = np.min(np.linalg.norm(poses[:, None, :2] - path[None], axis=2), axis=1)
+    assert off_route.max() > 0.35  # at least one recovery manoeuvre beyond the 0.3 m wander
+    assert np.median(off_route) < 0.3
+
+
+def test_drive_heading_follows_the_motion():
+    _, poses, _ = _scene_drive(1)
+    motion = np.diff(poses[:, :2], axis=0)
+    moving = np.linalg.norm(motion, axis=1) > 0.04
+    direction = np.arctan2(motion[moving, 1], motion[moving, 0])
+    error = np.angle(np.exp(1j * (direction - poses[:-1][moving, 2])))
+    assert np.median(np.abs(error)) < np.radians(10)
+
+
+def test_held_out_scenes_are_disjoint_from_training(tmp_path):
+    from egonav.sim.dataset import HELDOUT_SEED_BASE, export_dataset
+
+    folders = export_dataset(tmp_path, 1, trajectories_per_scene=1, held_out=True)
+    assert folders[0].name == f"playroom{HELDOUT_SEED_BASE}_0"

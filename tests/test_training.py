@@ -29,6 +29,35 @@ def test_samples_follow_the_official_recipe(dataset_dir):
     assert (np.diff(a[:, 0]) > -0.5).all()  # positions move forward along the drive
 
 
+def test_augmentation_mirrors_images_and_labels_together(dataset_dir):
+    data = TrajectoryDataset(dataset_dir, seed=3, augment=True)
+    t, i = data.index[40]
+    plain = data.labels(t, i)
+    mirrored = plain * np.array([1.0, -1.0, 1.0, -1.0], dtype=np.float32)
+    seen = set()
+    for _ in range(20):
+        _, _, _, action, _ = data[40]
+        if np.allclose(action.numpy(), plain):
+            seen.add("plain")
+        else:
+            np.testing.assert_allclose(action.numpy(), mirrored)
+            seen.add("mirrored")
+    assert seen == {"plain", "mirrored"}
+
+
+def test_unaugmented_samples_are_the_deployment_preprocessing(dataset_dir):
+    from PIL import Image
+
+    from egonav.prediction.gnm import preprocess_frames
+
+    data = TrajectoryDataset(dataset_dir, seed=0)
+    t, i = data.index[0]
+    folder = sorted(p for p in dataset_dir.iterdir() if p.is_dir())[t]
+    frames = [np.asarray(Image.open(folder / f"{j}.jpg").convert("RGB")) for j in range(i - 5, i + 1)]
+    obs, *_ = data[0]
+    np.testing.assert_allclose(obs.numpy(), preprocess_frames(frames)[0], atol=1e-6)
+
+
 def test_loss_hand_value():
     dist_pred, dist = torch.tensor([[3.0]]), torch.tensor([[1.0]])
     action_pred, action = torch.ones(1, 5, 4), torch.zeros(1, 5, 4)

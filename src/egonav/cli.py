@@ -216,8 +216,9 @@ def dataset_group() -> None:
 @click.option("--scenes", type=click.IntRange(min=1), required=True, help="Number of scenes (families in turn).")
 @click.option("--out", "out_dir", required=True, type=click.Path(file_okay=False, path_type=Path))
 @click.option("--per-scene", type=click.IntRange(min=1), default=2, show_default=True, help="Trajectories per scene.")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
-def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int) -> None:
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Varies the drives.")
+@click.option("--held-out", is_flag=True, help="Use the held-out evaluation scenes (seeds 5000 on) instead of the training scenes (1000 on).")
+def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int, held_out: bool) -> None:
     """Drive the simulator and write trajectories in the GNM/ViNT training layout (resumable)."""
     from tqdm import tqdm
 
@@ -225,6 +226,7 @@ def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int) -> Non
 
     bar = tqdm(total=scenes * per_scene, unit="trajectory")
     folders = export_dataset(out_dir, scenes, trajectories_per_scene=per_scene, seed=seed,
+                             held_out=held_out,
                              progress=lambda message: (bar.update(1), bar.set_postfix_str(message)))
     bar.close()
     click.echo(f"{len(folders)} trajectories in {out_dir} (see {out_dir / 'dataset.yaml'})")

@@ -25,7 +25,7 @@ from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_loa
 from egonav.prediction import PredictionConfig
 from egonav.prediction.base import SubgoalQuery, WaypointPrediction
 
-__all__ = ["GNM", "GnmPredictor", "load_gnm", "preprocess_frames", "torch_runner"]
+__all__ = ["GNM", "GnmPredictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner"]
 
 IMAGE_SIZE = (85, 64)  # (width, height)
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
@@ -114,15 +114,23 @@ def _crop_4_3(img: np.ndarray) -> np.ndarray:
     return img[top:top + new_h] if new_h < h else img
 
 
+def resize_frame(img: np.ndarray) -> np.ndarray:
+    """RGB uint8 frame → (64, 85, 3) uint8: 4:3 centre crop, bicubic resize (the official preprocessing)."""
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        raise ValueError(f"GNM frames must be H×W×3 uint8, got {img.shape} {img.dtype}")
+    return np.asarray(Image.fromarray(_crop_4_3(img)).resize(IMAGE_SIZE, Image.BICUBIC))
+
+
+def normalise_frames(small: list[np.ndarray]) -> np.ndarray:
+    """Resized frames (64, 85, 3), uint8 or float in 0…255 → (1, 3·N, 64, 85) float32, ImageNet-normalised."""
+    chunks = [((np.asarray(f, dtype=np.float32) / 255.0 - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1)
+              for f in small]
+    return np.ascontiguousarray(np.concatenate(chunks, axis=0)[None], dtype=np.float32)
+
+
 def preprocess_frames(images: list[np.ndarray]) -> np.ndarray:
     """RGB uint8 frames → (1, 3·N, 64, 85) float32: 4:3 centre crop, bicubic resize, ImageNet normalisation."""
-    chunks = []
-    for img in images:
-        if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-            raise ValueError(f"GNM frames must be H×W×3 uint8, got {img.shape} {img.dtype}")
-        small = np.asarray(Image.fromarray(_crop_4_3(img)).resize(IMAGE_SIZE, Image.BICUBIC), dtype=np.float32) / 255.0
-        chunks.append(((small - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1))
-    return np.ascontiguousarray(np.concatenate(chunks, axis=0)[None], dtype=np.float32)
+    return normalise_frames([resize_frame(img) for img in images])
 
 
 def load_gnm(path: str | Path, config: PredictionConfig | None = None) -> GNM:

@@ -10,13 +10,21 @@ Samples follow the official recipe (``vint_train`` data and loss, as described i
 * action mask: 2 < d < 10 and not a negative;
 * loss = α·1e-2·MSE(distance) + (1 − α)·masked MSE(actions), α = 0.5; Adam, lr 7e-4, betas (0.9, 0.98).
 
-Images are centre-cropped to 4:3, resized bicubic to 85×64 and ImageNet-normalised (the same function as
-deployment). Checkpoints (our own, resumable) hold the state_dict, the optimiser state and the epoch.
+Images are centre-cropped to 4:3, resized bicubic to 85×64 and ImageNet-normalised (the same functions as
+deployment); the resized frames are decoded once and kept in memory (85×64×3 bytes per frame).
+
+Augmentation (``augment=True``, used by ``train_gnm``). The official recipe applies none besides the crop
+and resize; our simulator's scenes are far less varied than the official real-world datasets, so we add two
+label-consistent augmentations, drawn once per sample and applied to the context and the goal alike:
+a horizontal mirror (probability 0.5; the labels' lateral coordinate and yaw sine change sign) and a
+brightness/contrast jitter (gain 0.7–1.3, offset ±20 grey levels). Checkpoints (our own, resumable) hold
+the state_dict, the optimiser state and the epoch.
 """
 
 from __future__ import annotations
 
 import pickle
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,7 +34,7 @@ import yaml
 from PIL import Image
 from torch.nn import functional as F
 
-from egonav.prediction.gnm import GNM, preprocess_frames
+from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
 
 __all__ = ["TrainConfig", "TrajectoryDataset", "gnm_loss", "train_gnm"]
 
@@ -46,9 +54,11 @@ class TrainConfig:
 
 
 class TrajectoryDataset(torch.utils.data.Dataset):
-    """Every frame with a full context and 5 future frames is a sample; goals are drawn per access."""
+    """Every frame with a full context and 5 future frames is a sample; goals (and augmentations, with
+    ``augment``) are drawn per access."""
 
-    def __init__(self, root: Path, context_size: int = 5, len_traj_pred: int = 5, seed: int = 0) -> None:
+    def __init__(self, root: Path, context_size: int = 5, len_traj_pred: int = 5, seed: int = 0,
+                 augment: bool = False) -> None:
         root = Path(root)
         info_path = root / "dataset.yaml"
         if not info_path.is_file():
@@ -58,10 +68,12 @@ class TrajectoryDataset(torch.utils.data.Dataset):
         for folder in sorted(p for p in root.iterdir() if p.is_dir() and (p / "traj_data.pkl").is_file()):
             with open(folder / "traj_data.pkl", "rb") as f:
                 data = pickle.load(f)
-            self.trajectories.append((folder, np.asarray(data["position"]), np.asarray(data["yaw"])))
+            pos, yaw = np.asarray(data["position"]), np.asarray(data["yaw"])
+            frames = np.stack([_read_resized(folder / f"{i}.jpg") for i in range(len(pos))])
+            self.trajectories.append((frames, pos, yaw))
         if not self.trajectories:
             raise ValueError(f"{root}: no trajectory folders with traj_data.pkl")
-        self.context_size, self.len_traj_pred = context_size, len_traj_pred
+        self.context_size, self.len_traj_pred, self.augment = context_size, len_traj_pred, augment
         self.index = [(t, i) for t, (_, pos, _) in enumerate(self.trajectories)
                       for i in range(context_size, len(pos) - len_traj_pred)]
         self.rng = np.random.default_rng(seed)
@@ -69,30 +81,47 @@ class TrajectoryDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.index)
 
-    def _frame(self, t: int, i: int) -> np.ndarray:
-        with Image.open(self.trajectories[t][0] / f"{i}.jpg") as img:
-            return np.asarray(img.convert("RGB"))
-
-    def __getitem__(self, k: int):
-        t, i = self.index[k]
+    def labels(self, t: int, i: int) -> np.ndarray:
+        """(len_traj_pred, 4) action label of frame ``i`` of trajectory ``t``: future positions in the
+        robot frame (x forward, y left) in waypoint spacings, and (cos, sin) of the relative yaw."""
         _, pos, yaw = self.trajectories[t]
-        frames = [self._frame(t, j) for j in range(i - self.context_size, i + 1)]
-        negative = self.rng.random() < 1.0 / (MAX_DIST + 1) and len(self.trajectories) > 1
-        if negative:
-            other = int(self.rng.choice([u for u in range(len(self.trajectories)) if u != t]))
-            goal, dist = self._frame(other, int(self.rng.integers(len(self.trajectories[other][1])))), MAX_DIST
-        else:
-            d = int(self.rng.integers(1, MAX_DIST + 1))
-            d = min(d, len(pos) - 1 - i)
-            goal, dist = self._frame(t, i + d), d
         c, s = np.cos(yaw[i]), np.sin(yaw[i])
         delta = pos[i + 1:i + 1 + self.len_traj_pred] - pos[i]
         local = np.stack([c * delta[:, 0] + s * delta[:, 1], -s * delta[:, 0] + c * delta[:, 1]], axis=1) / self.spacing
         dyaw = yaw[i + 1:i + 1 + self.len_traj_pred] - yaw[i]
-        action = np.column_stack([local, np.cos(dyaw), np.sin(dyaw)]).astype(np.float32)
+        return np.column_stack([local, np.cos(dyaw), np.sin(dyaw)]).astype(np.float32)
+
+    def __getitem__(self, k: int):
+        t, i = self.index[k]
+        frames, pos, _ = self.trajectories[t]
+        context = list(frames[i - self.context_size:i + 1])
+        negative = self.rng.random() < 1.0 / (MAX_DIST + 1) and len(self.trajectories) > 1
+        if negative:
+            other = int(self.rng.choice([u for u in range(len(self.trajectories)) if u != t]))
+            goal, dist = self.trajectories[other][0][int(self.rng.integers(len(self.trajectories[other][1])))], MAX_DIST
+        else:
+            d = min(int(self.rng.integers(1, MAX_DIST + 1)), len(pos) - 1 - i)
+            goal, dist = frames[i + d], d
+        action = self.labels(t, i)
+        images = context + [goal]
+        if self.augment:
+            images, action = self._augmented(images, action)
         mask = float(MIN_ACTION_DIST < dist < MAX_ACTION_DIST and not negative)
-        return (torch.from_numpy(preprocess_frames(frames)[0]), torch.from_numpy(preprocess_frames([goal])[0]),
+        stacked = normalise_frames(images)[0]
+        return (torch.from_numpy(stacked[:-3].copy()), torch.from_numpy(stacked[-3:].copy()),
                 torch.tensor([float(dist)]), torch.from_numpy(action), torch.tensor(mask))
+
+    def _augmented(self, images: list[np.ndarray], action: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        if self.rng.random() < 0.5:
+            images = [img[:, ::-1] for img in images]
+            action = action * np.array([1.0, -1.0, 1.0, -1.0], dtype=np.float32)
+        gain, offset = self.rng.uniform(0.7, 1.3), self.rng.uniform(-20.0, 20.0)
+        return [np.clip(img.astype(np.float32) * gain + offset, 0.0, 255.0) for img in images], action
+
+
+def _read_resized(path: Path) -> np.ndarray:
+    with Image.open(path) as img:
+        return resize_frame(np.asarray(img.convert("RGB")))
 
 
 def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
@@ -106,7 +135,7 @@ def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
 def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path:
     """Train (or resume training of) a GNM; the checkpoint at ``out`` is rewritten after every epoch."""
     torch.manual_seed(config.seed)
-    dataset = TrajectoryDataset(data_dir, config.context_size, config.len_traj_pred, config.seed)
+    dataset = TrajectoryDataset(data_dir, config.context_size, config.len_traj_pred, config.seed, augment=True)
     loader = torch.utils.data.DataLoader(dataset, batch_size=config.batch, shuffle=True, num_workers=0,
                                          generator=torch.Generator().manual_seed(config.seed))
     model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024).to(config.device)
@@ -119,6 +148,7 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
         start = int(state["epoch"]) + 1
         log(f"resuming from {out} after epoch {start - 1}")
     for epoch in range(start, config.epochs):
+        began = time.perf_counter()
         model.train()
         losses = []
         for obs, goal, dist, action, mask in loader:
@@ -134,5 +164,6 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
         torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
                     "metric_waypoint_spacing": dataset.spacing}, tmp)
         tmp.replace(out)
-        log(f"epoch {epoch}: mean loss {np.mean(losses):.4f} over {len(losses)} batches; saved {out}")
+        log(f"epoch {epoch}: mean loss {np.mean(losses):.4f} over {len(losses)} batches in "
+            f"{time.perf_counter() - began:.0f} s; saved {out}")
     return out
