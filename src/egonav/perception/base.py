@@ -5,8 +5,9 @@ from __future__ import annotations
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from PIL import Image
 
-__all__ = ["Segmentation", "Segmenter", "check_rgbd"]
+__all__ = ["Segmentation", "Segmenter", "check_rgbd", "segmentation_from_logits"]
 
 
 class Segmentation:
@@ -34,3 +35,19 @@ def check_rgbd(rgb: np.ndarray, depth: np.ndarray) -> None:
     if not isinstance(depth, np.ndarray) or depth.shape != rgb.shape[:2] or not np.issubdtype(depth.dtype, np.floating):
         raise ValueError(f"depth must be an H×W float array of metres matching rgb {rgb.shape[:2]}, "
                          f"got {getattr(depth, 'shape', None)} {getattr(depth, 'dtype', '')}")
+
+
+def segmentation_from_logits(logits: np.ndarray, size_hw: tuple[int, int], traversable_classes: np.ndarray,
+                             threshold: float = 0.5) -> Segmentation:
+    """Class logits (C, h, w) → Segmentation at ``size_hw``: bilinear upsampling (pixel centres aligned),
+    softmax, confidence = summed probability of the traversable classes, mask = confidence ≥ threshold."""
+    if traversable_classes.max(initial=0) >= logits.shape[0]:
+        raise ValueError(f"traversable class {traversable_classes.max()} is outside the model's {logits.shape[0]} classes")
+    h, w = size_hw
+    if logits.shape[1:] != (h, w):
+        logits = np.stack([np.asarray(Image.fromarray(c.astype(np.float32), mode="F").resize((w, h), Image.BILINEAR))
+                           for c in logits])
+    prob = np.exp(logits - logits.max(axis=0, keepdims=True))
+    prob /= prob.sum(axis=0, keepdims=True)
+    confidence = prob[traversable_classes].sum(axis=0).astype(np.float32)
+    return Segmentation(confidence >= threshold, confidence, logits.argmax(axis=0).astype(np.int64))

@@ -4,8 +4,8 @@ The module and parameter names follow the official checkpoints (``backbone.*``, 
 they load with ``strict=True``; there is no mmcv, mmengine or timm, and nothing is moved to a device
 behind the caller's back. Shapes and formulas (reference sheet, section 2):
 
-* inputs ``rgb`` and ``depth``, both (B, 3, H, W), already encoded (:func:`encode_rgb`,
-  :func:`encode_depth`); the encoder reads only ``depth[:, :1]``;
+* inputs ``rgb`` and ``depth``, both (B, 3, H, W), already encoded (``egonav.perception.dformerv2_segmenter``
+  has the official encodings); the encoder reads only ``depth[:, :1]``;
 * encoder outputs at strides 4, 8, 16, 32; tensors are channels-last (B, h, w, C) inside the stages;
 * every block adds a geometry prior to its attention logits: ``w0·|Δposition|·decay + w1·|Δdepth|·decay``
   along rows and along columns (stages 1–3, decomposed attention) or over all token pairs (stage 4),
@@ -24,14 +24,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
 from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_load
+from egonav.perception.dformerv2_segmenter import DATASETS
 
-__all__ = ["DATASETS", "VARIANTS", "DFormerV2", "DFormerV2Spec", "encode_depth", "encode_rgb", "load_dformerv2"]
+__all__ = ["VARIANTS", "DFormerV2", "DFormerV2Spec", "export_dformerv2_onnx", "identify", "load_dformerv2"]
 
 
 @dataclass(frozen=True)
@@ -53,22 +53,6 @@ VARIANTS = {
     "B": DFormerV2Spec((80, 160, 320, 512), (4, 8, 25, 8), (5, 5, 10, 16), (5, 5, 6, 6), (False, False, True, True)),
     "L": DFormerV2Spec((112, 224, 448, 640), (4, 8, 25, 8), (7, 7, 14, 20), (6, 6, 6, 6), (False, False, True, True)),
 }
-
-
-@dataclass(frozen=True)
-class DatasetSpec:
-    """A training label set: class count, decoder width per size, and the RGB channel order it expects."""
-
-    num_classes: int
-    decoder_channels: dict
-    bgr: bool
-
-
-DATASETS = {
-    "NYUDepthv2": DatasetSpec(40, {"S": 512, "B": 512, "L": 1024}, bgr=True),
-    "SUNRGBD": DatasetSpec(37, {"S": 1024, "B": 1024, "L": 1024}, bgr=False),
-}
-TRAVERSABLE_CLASSES = (1, 19)  # floor, floor mat (both label sets)
 
 
 class _DepthwiseConv(nn.Module):
@@ -403,36 +387,26 @@ def load_dformerv2(path, variant: str | None = None, dataset: str | None = None)
     return model.eval()
 
 
-# matplotlib "Greys_r" at 0, 1/8, …, 1 (measured; the official datasets store depth through it)
-_GREYS_R_X = np.linspace(0.0, 1.0, 9)
-_GREYS_R_Y = np.array([0.0, 0.145, 0.322, 0.451, 0.588, 0.741, 0.851, 0.941, 1.0])
-RGB_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
-RGB_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
+def export_dformerv2_onnx(model: DFormerV2, path, height: int, width: int, opset: int = 17):
+    """Write ``model`` with its fixed NMF bases as ONNX for one input size (the rotary tables and decay
+    masks depend on it): inputs ``rgb``, ``depth`` (1, 3, height, width) encoded, output ``logits``
+    (1, classes, height/8, width/8). The size, label set and variant go into the metadata."""
+    from egonav.onnx_io import export_onnx
 
+    if height % 32 or width % 32:
+        raise ValueError(f"DFormerv2 export size must be a multiple of 32, got {height}×{width}")
+    if model.decode_head.hamburger.random_bases:
+        raise ValueError("the model draws random NMF bases; set fixed ones (set_nmf_bases) before export")
 
-def encode_rgb(rgb: np.ndarray, bgr: bool) -> np.ndarray:
-    """H×W×3 uint8 RGB → (1, 3, H, W) float32: channel order of the checkpoint, /255, ImageNet mean/std
-    applied position-wise (as the official loader does on its BGR arrays)."""
-    x = rgb[..., ::-1] if bgr else rgb
-    return (((x.astype(np.float32) / 255.0) - RGB_MEAN) / RGB_STD).transpose(2, 0, 1)[None].copy()
+    class LowRes(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.model = model
 
+        def forward(self, rgb: torch.Tensor, depth: torch.Tensor) -> torch.Tensor:
+            return self.model.lowres_logits(rgb, depth)
 
-def encode_depth(depth: np.ndarray) -> np.ndarray:
-    """H×W metres (0, NaN, inf invalid) → (1, 3, H, W) float32 as in the official training data: holes
-    filled from the nearest valid pixel, per-frame min-max normalisation, the Greys_r curve, 8-bit
-    quantisation, /255, (x − 0.48)/0.28, on three identical channels."""
-    from scipy.ndimage import distance_transform_edt
-
-    d = np.asarray(depth, dtype=np.float64)
-    valid = np.isfinite(d) & (d > 0)
-    if not valid.any():
-        grey = np.zeros(d.shape)
-    else:
-        if not valid.all():
-            _, (rows, cols) = distance_transform_edt(~valid, return_indices=True)
-            d = d[rows, cols]
-        lo, hi = d.min(), d.max()
-        grey = np.interp((d - lo) / (hi - lo) if hi > lo else np.zeros_like(d), _GREYS_R_X, _GREYS_R_Y)
-    quantised = np.round(grey * 255.0) / 255.0
-    x = ((quantised - 0.48) / 0.28).astype(np.float32)
-    return np.repeat(x[None, None], 3, axis=1)
+    example = (torch.zeros(1, 3, height, width), torch.zeros(1, 3, height, width))
+    return export_onnx(LowRes(), example, path, ["rgb", "depth"], ["logits"], opset=opset,
+                       metadata={"egonav_model": "dformerv2", "variant": model.variant, "dataset": model.dataset,
+                                 "height": height, "width": width})

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from egonav.perception.base import Segmentation, check_rgbd
+from egonav.onnx_io import ort_session
+from egonav.perception.base import Segmentation, check_rgbd, segmentation_from_logits
 
 __all__ = ["OnnxSegmenter"]
 
@@ -26,13 +27,7 @@ class OnnxSegmenter:
     name = "onnx"
 
     def __init__(self, path: str | Path, traversable_classes: Sequence[int], threads: int = 2) -> None:
-        import onnxruntime as ort
-
-        if not Path(path).is_file():
-            raise ValueError(f"{path}: ONNX model file does not exist")
-        options = ort.SessionOptions()
-        options.intra_op_num_threads = threads
-        self.session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        self.session = ort_session(path, threads)
         self.inputs = [i.name for i in self.session.get_inputs()]
         if not self.inputs or not set(self.inputs) <= {"rgb", "depth"}:
             raise ValueError(f"{path}: the model's inputs are {self.inputs}; expected 'rgb' and/or 'depth'")
@@ -50,11 +45,4 @@ class OnnxSegmenter:
         depth_in = np.asarray(Image.fromarray(depth_clean, mode="F").resize(size, Image.NEAREST), dtype=np.float32)
         feeds = {"rgb": ((rgb_in - _MEAN) / _STD).transpose(2, 0, 1)[None], "depth": depth_in[None, None]}
         logits = self.session.run(None, {name: feeds[name] for name in self.inputs})[0][0]
-        if self.traversable_classes.max(initial=0) >= logits.shape[0]:
-            raise ValueError(f"traversable class {self.traversable_classes.max()} is outside the model's {logits.shape[0]} classes")
-        up = np.stack([np.asarray(Image.fromarray(c.astype(np.float32), mode="F").resize((w, h), Image.BILINEAR))
-                       for c in logits])
-        prob = np.exp(up - up.max(axis=0, keepdims=True))
-        prob /= prob.sum(axis=0, keepdims=True)
-        confidence = prob[self.traversable_classes].sum(axis=0).astype(np.float32)
-        return Segmentation(confidence >= self.threshold, confidence, up.argmax(axis=0).astype(np.int64))
+        return segmentation_from_logits(logits, (h, w), self.traversable_classes, self.threshold)

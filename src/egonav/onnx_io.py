@@ -1,0 +1,44 @@
+"""ONNX export (TorchScript exporter: needs only the ``onnx`` package) and onnxruntime sessions."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+__all__ = ["export_onnx", "ort_session"]
+
+
+def export_onnx(module, inputs: tuple, path: str | Path, input_names: list[str], output_names: list[str], *,
+                opset: int = 17, dynamic_axes: dict | None = None, metadata: dict[str, str] | None = None) -> Path:
+    """Write ``module`` (switched to eval mode) as ONNX, atomically; ``metadata`` goes into the model's
+    metadata_props."""
+    import onnx
+    import torch
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=DeprecationWarning, module="torch.onnx")
+        warnings.filterwarnings("ignore", message=".*legacy TorchScript-based ONNX export.*")
+        torch.onnx.export(module.eval(), inputs, str(tmp), input_names=input_names, output_names=output_names,
+                          opset_version=opset, dynamo=False, dynamic_axes=dynamic_axes)
+    if metadata:
+        model = onnx.load(str(tmp))
+        for key, value in metadata.items():
+            model.metadata_props.add(key=key, value=str(value))
+        onnx.save(model, str(tmp))
+    tmp.replace(path)
+    return path
+
+
+def ort_session(path: str | Path, threads: int = 2, providers: list[str] | None = None):
+    """An onnxruntime session with ``threads`` intra-op threads (``providers`` default to the CPU)."""
+    import onnxruntime as ort
+
+    if not Path(path).is_file():
+        raise ValueError(f"{path}: ONNX model file does not exist")
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = threads
+    options.inter_op_num_threads = 1
+    return ort.InferenceSession(str(path), options, providers=providers or ["CPUExecutionProvider"])
