@@ -105,5 +105,48 @@ def test_onnx_export_agrees_with_torch(checkpoint, tmp_path):
     encoded = torch_seg.encode(rgb, depth)
     np.testing.assert_allclose(onnx_seg.run(*encoded), torch_seg.run(*encoded), atol=1e-3)
     assert (onnx_seg.segment(rgb, depth).classes == torch_seg.segment(rgb, depth).classes).mean() > 0.99
-    with pytest.raises(ValueError, match="multiple of 32"):
-        export_dformerv2_onnx(load_dformerv2(checkpoint), tmp_path / "odd.onnx", 100, 128)
+    with pytest.raises(ValueError, match="at least 32×32"):
+        export_dformerv2_onnx(load_dformerv2(checkpoint), tmp_path / "tiny.onnx", 16, 128)
+
+
+def test_cli_segments_with_a_checkpoint_and_exports_it(checkpoint, tmp_path):
+    pytest.importorskip("onnxruntime")
+    from click.testing import CliRunner
+    from PIL import Image
+
+    from egonav.cli import main
+
+    rgb, depth = _frame(2)
+    Image.fromarray(rgb).save(tmp_path / "rgb.png")
+    np.save(tmp_path / "depth.npy", depth)
+    runner = CliRunner()
+    args = ["segment", "--backend", "dformerv2", "--rgb", str(tmp_path / "rgb.png"), "--depth", str(tmp_path / "depth.npy")]
+    result = runner.invoke(main, [*args, "--checkpoint", str(checkpoint), "--input-size", "96x128", "--out",
+                                  str(tmp_path / "torch")])
+    assert result.exit_code == 0, result.output
+    classes = np.load(tmp_path / "torch" / "classes.npy")
+    assert classes.shape == (96, 128) and classes.max() < 40 and (tmp_path / "torch" / "confidence.png").is_file()
+    exported = runner.invoke(main, ["export", "dformerv2", "--checkpoint", str(checkpoint), "--input-size", "96x128",
+                                    "--out", str(tmp_path / "s.onnx")])
+    assert exported.exit_code == 0 and "argmax agreement" in exported.output, exported.output
+    result = runner.invoke(main, [*args, "--checkpoint", str(tmp_path / "s.onnx"), "--out", str(tmp_path / "onnx")])
+    assert result.exit_code == 0, result.output
+    assert (np.load(tmp_path / "onnx" / "classes.npy") == classes).mean() > 0.99
+    missing = runner.invoke(main, [*args, "--out", str(tmp_path / "x")])
+    assert missing.exit_code != 0 and "needs --checkpoint" in missing.output
+
+
+def test_the_agent_configuration_selects_dformerv2(checkpoint):
+    from egonav.agent import make_segmenter
+    from egonav.config import load_config, missing_stages
+    from egonav.geometry import CameraMount, PinholeCamera
+    from egonav.perception import PerceptionConfig
+
+    config = load_config({"preset": "egonav", "perception": {"segmenter": "dformerv2", "checkpoint": str(checkpoint),
+                                                             "learned_input_height": 96, "learned_input_width": 128}})
+    assert missing_stages(config) == []
+    seg = make_segmenter(config.perception, PinholeCamera.from_fov(128, 96, 90.0), CameraMount())
+    assert isinstance(seg, DFormerV2Segmenter) and seg.input_size_hw == (96, 128)
+    assert seg.traversable_classes.tolist() == [1, 19]
+    with pytest.raises(ValueError, match="needs perception.checkpoint"):
+        make_segmenter(PerceptionConfig(segmenter="dformerv2"), PinholeCamera.from_fov(128, 96, 90.0), CameraMount())

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from egonav.config import AgentConfig, StageNotImplementedError, preset, require_implemented
+from egonav.config import AgentConfig, preset, require_implemented
 from egonav.geometry import CameraMount, PinholeCamera, Pose2D
 from egonav.localization import PathTracker, Recovery, RecoveryPhase, SequenceLocalizer, TrackStep, views_along
 from egonav.observation import Command, Observation
@@ -87,9 +87,23 @@ def make_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: Camer
         from egonav.perception.sim_labels import SimLabelSegmenter
 
         return SimLabelSegmenter()
-    if config.segmenter == "onnx":
-        raise ValueError("the onnx segmenter needs a traversable-class list: build OnnxSegmenter and pass it")
-    raise StageNotImplementedError(f"segmenter {config.segmenter!r} is not implemented in this egonav yet")
+    if config.segmenter in ("onnx", "dformerv2"):
+        if not config.checkpoint:
+            raise ValueError(f"the {config.segmenter} segmenter needs perception.checkpoint (a model file)")
+        try:
+            classes = [int(c) for c in config.traversable_classes.split(",") if c.strip()]
+        except ValueError:
+            raise ValueError(f"perception.traversable_classes must be comma-separated integers, "
+                             f"got {config.traversable_classes!r}") from None
+        if config.segmenter == "onnx":
+            from egonav.perception.onnx_segmenter import OnnxSegmenter
+
+            return OnnxSegmenter(config.checkpoint, classes)
+        from egonav.perception.dformerv2_segmenter import DFormerV2Segmenter
+
+        return DFormerV2Segmenter.from_file(config.checkpoint, (config.learned_input_height, config.learned_input_width),
+                                            classes)
+    raise ValueError(f"unknown segmenter {config.segmenter!r}")
 
 
 def _central_depth(depth: np.ndarray) -> float:

@@ -157,10 +157,14 @@ def vpr_embed(backend: str, checkpoint: Path | None, out_file: Path, images: tup
 
 
 @main.command("segment")
-@click.option("--backend", type=click.Choice(["ground-plane", "onnx"]), default="ground-plane", show_default=True)
+@click.option("--backend", type=click.Choice(["ground-plane", "dformerv2", "onnx"]), default="ground-plane",
+              show_default=True)
 @click.option("--checkpoint", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
-              help="ONNX model (backend onnx).")
-@click.option("--traversable-classes", default="", help="Comma-separated class ids that are traversable (onnx).")
+              help="dformerv2: the official .pth or an `egonav export dformerv2` .onnx; onnx: the model.")
+@click.option("--traversable-classes", default="", help="Comma-separated traversable class ids (onnx: required; "
+              "dformerv2: default 1,19 = floor, floor mat).")
+@click.option("--input-size", default="240x320", show_default=True,
+              help="HxW the dformerv2 checkpoint runs at in torch (ONNX exports have their own).")
 @click.option("--rgb", "rgb_path", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path))
 @click.option("--depth", "depth_path", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path),
               help="Depth as .npy (metres) or 16-bit PNG (millimetres).")
@@ -168,8 +172,8 @@ def vpr_embed(backend: str, checkpoint: Path | None, out_file: Path, images: tup
 @click.option("--hfov", type=float, default=90.0, show_default=True, help="Horizontal field of view (deg).")
 @click.option("--camera-height", type=float, default=0.88, show_default=True, help="Camera height above the floor (m).")
 @click.option("--pitch", type=float, default=20.0, show_default=True, help="Camera pitch below the horizon (deg).")
-def segment(backend: str, checkpoint: Path | None, traversable_classes: str, rgb_path: Path, depth_path: Path,
-            out_dir: Path, hfov: float, camera_height: float, pitch: float) -> None:
+def segment(backend: str, checkpoint: Path | None, traversable_classes: str, input_size: str, rgb_path: Path,
+            depth_path: Path, out_dir: Path, hfov: float, camera_height: float, pitch: float) -> None:
     """Segment one RGB-D frame: traversable mask and confidence (and the class map) as PNG and NPY."""
     from PIL import Image
 
@@ -185,6 +189,13 @@ def segment(backend: str, checkpoint: Path | None, traversable_classes: str, rgb
 
             camera = PinholeCamera.from_fov(rgb.shape[1], rgb.shape[0], hfov)
             segmenter = GroundPlaneSegmenter(camera, CameraMount(height_m=camera_height, pitch_down_deg=pitch))
+        elif backend == "dformerv2":
+            if checkpoint is None:
+                raise ValueError("the dformerv2 backend needs --checkpoint (official .pth or exported .onnx)")
+            from egonav.perception.dformerv2_segmenter import TRAVERSABLE_CLASSES, DFormerV2Segmenter
+
+            classes = [int(c) for c in _csv(traversable_classes)] or list(TRAVERSABLE_CLASSES)
+            segmenter = DFormerV2Segmenter.from_file(checkpoint, _size_hw(input_size), classes)
         else:
             if checkpoint is None or not traversable_classes:
                 raise ValueError("the onnx backend needs --checkpoint MODEL.onnx and --traversable-classes")
@@ -281,6 +292,43 @@ def export_gnm(checkpoint: Path, out_file: Path) -> None:
     reference, exported = torch_runner(model)(obs, goal), onnx_runner(out_file)(obs, goal)
     gap = max(float(np.abs(a - b).max()) for a, b in zip(reference, exported))
     click.echo(f"wrote {out_file}; onnxruntime vs torch on a random input: max |difference| {gap:.2e}")
+
+
+@export_group.command("dformerv2")
+@click.option("--checkpoint", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="An official DFormerv2 checkpoint (.pth).")
+@click.option("--input-size", default="240x320", show_default=True, help="HxW the exported model runs at.")
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path))
+def export_dformerv2(checkpoint: Path, input_size: str, out_file: Path) -> None:
+    """Write a DFormerv2 checkpoint as ONNX for one input size (fixed NMF bases), checked against torch."""
+    import torch
+
+    from egonav.checkpoints import CheckpointError
+    from egonav.perception.dformerv2 import export_dformerv2_onnx, load_dformerv2
+    from egonav.perception.dformerv2_segmenter import onnx_logits_runner
+
+    height, width = _size_hw(input_size)
+    try:
+        model = load_dformerv2(checkpoint)
+        export_dformerv2_onnx(model, out_file, height, width)
+    except (CheckpointError, ValueError) as err:
+        _fail(str(err))
+    rng = np.random.default_rng(0)
+    rgb, depth = (rng.standard_normal((1, 3, height, width)).astype(np.float32) for _ in range(2))
+    with torch.no_grad():
+        reference = model.lowres_logits(torch.from_numpy(rgb), torch.from_numpy(depth)).numpy()
+    exported = onnx_logits_runner(out_file)[0](rgb, depth)
+    agree = float((reference.argmax(1) == exported.argmax(1)).mean())
+    click.echo(f"wrote {out_file} (DFormerv2-{model.variant} {model.dataset}, {height}×{width}); onnxruntime vs "
+               f"torch on a random input: max |Δlogit| {np.abs(reference - exported).max():.2e}, argmax agreement {agree:.1%}")
+
+
+def _size_hw(value: str) -> tuple[int, int]:
+    try:
+        height, width = (int(v) for v in value.lower().split("x"))
+    except ValueError:
+        raise click.BadParameter(f"expected HxW such as 240x320, got {value!r}") from None
+    return height, width
 
 
 def _csv(value: str) -> list[str]:

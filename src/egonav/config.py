@@ -163,6 +163,7 @@ STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
     ("perception", "segmenter", "ground-plane"): "egonav.perception.ground_plane:GroundPlaneSegmenter",
     ("perception", "segmenter", "sim-labels"): "egonav.perception.sim_labels:SimLabelSegmenter",
     ("perception", "segmenter", "onnx"): "egonav.perception.onnx_segmenter:OnnxSegmenter",
+    ("perception", "segmenter", "dformerv2"): "egonav.perception.dformerv2_segmenter:DFormerV2Segmenter",
     ("refinement", "enabled", True): "egonav.refinement:refine_waypoint",
     ("planner", "kind", "falco"): "egonav.planner.falco:FalcoPlanner",
     ("modulation", "enabled", True): "egonav.planner.modulation:modulate",

@@ -18,7 +18,15 @@ class PerceptionConfig(StageConfig):
         "'dformerv2' (checkpoint) or 'onnx' (a user's model)",
         source="DESIGN.md section 4", choices=("ground-plane", "sim-labels", "dformerv2", "onnx"),
     )
-    checkpoint: str = param("", doc="checkpoint or ONNX file for learned segmenters", source="user")
+    checkpoint: str = param("", doc="checkpoint or ONNX file for learned segmenters (dformerv2: official .pth "
+                            "or an `egonav export dformerv2` .onnx)", source="user")
+    traversable_classes: str = param("1,19", doc="comma-separated class ids (0-based output channels) that are "
+                                     "traversable, for learned segmenters", source="reference sheet 2.3: floor, floor mat")
+    learned_input_height: int = param(240, doc="input height of a learned segmenter run in torch (ONNX exports "
+                                      "have their own)", unit="px", source="our choice (the "
+                                      "camera's 320×240; the official NYU size is 480×640)", lo=32, hi=4096)
+    learned_input_width: int = param(320, doc="input width of a learned segmenter run in torch",
+                                     unit="px", source="our choice", lo=32, hi=4096)
     grid_resolution_m: float = param(0.05, doc="cell size of the bird's-eye grid", unit="m",
                                      source="our choice", lo=0.005, hi=1.0)
     max_range_m: float = param(4.0, doc="depth beyond this is not used for the grid", unit="m",

@@ -393,8 +393,8 @@ def export_dformerv2_onnx(model: DFormerV2, path, height: int, width: int, opset
     (1, classes, height/8, width/8). The size, label set and variant go into the metadata."""
     from egonav.onnx_io import export_onnx
 
-    if height % 32 or width % 32:
-        raise ValueError(f"DFormerv2 export size must be a multiple of 32, got {height}×{width}")
+    if height < 32 or width < 32:
+        raise ValueError(f"DFormerv2 export size must be at least 32×32 (stride 32), got {height}×{width}")
     if model.decode_head.hamburger.random_bases:
         raise ValueError("the model draws random NMF bases; set fixed ones (set_nmf_bases) before export")
 
