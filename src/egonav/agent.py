@@ -61,11 +61,25 @@ class StepTrace:
 
 
 def make_predictor(spec: str, config: AgentConfig, camera: PinholeCamera | None = None) -> WaypointPredictor:
-    """'default' or 'map-poses' (weight-free), 'gnm:PATH' (official or own checkpoint), 'gnm-onnx:PATH'."""
-    if spec in ("default", "map-poses"):
+    """'default' (the configuration's ``prediction.predictor`` and ``checkpoint``), 'map-poses'
+    (weight-free), 'gnm-sim' (the shipped simulator-trained GNM), 'gnm:PATH' (official or own
+    checkpoint) or 'gnm-onnx:PATH'."""
+    if spec == "default":
+        chosen = config.prediction.predictor
+        if chosen == "gnm":
+            if not config.prediction.checkpoint:
+                raise ValueError("prediction.predictor 'gnm' needs prediction.checkpoint (a GNM .pth)")
+            spec = f"gnm:{config.prediction.checkpoint}"
+        else:
+            spec = chosen
+    if spec == "map-poses":
         from egonav.prediction.map_poses import MapPosePredictor
 
         return MapPosePredictor(camera.fx if camera is not None else None)
+    if spec == "gnm-sim":
+        from egonav.prediction.gnm_sim import gnm_sim_predictor
+
+        return gnm_sim_predictor(config.prediction)
     kind, _, path = spec.partition(":")
     if kind == "gnm" and path:
         from egonav.prediction.gnm import GnmPredictor
@@ -75,7 +89,7 @@ def make_predictor(spec: str, config: AgentConfig, camera: PinholeCamera | None 
         from egonav.prediction.onnx_gnm import onnx_predictor
 
         return onnx_predictor(path, config.prediction)
-    raise ValueError(f"unknown predictor {spec!r}; allowed: default, map-poses, gnm:PATH, gnm-onnx:PATH")
+    raise ValueError(f"unknown predictor {spec!r}; allowed: default, map-poses, gnm-sim, gnm:PATH, gnm-onnx:PATH")
 
 
 def make_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: CameraMount):

@@ -266,6 +266,39 @@ def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, d
         _fail(str(err))
 
 
+@main.group("evaluate")
+def evaluate_group() -> None:
+    """Evaluate learned models on held-out simulator data."""
+
+
+@evaluate_group.command("predictors")
+@click.option("--data", "data_dir", required=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
+              help="Held-out drives (`egonav dataset export --held-out`).")
+@click.option("--checkpoint", type=click.Path(dir_okay=False, exists=True, path_type=Path), default=None,
+              help="A GNM: gnm-sim safetensors or a training checkpoint (default: the shipped gnm-sim).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Seeds the goal distances.")
+def evaluate_predictors_cmd(data_dir: Path, checkpoint: Path | None, seed: int) -> None:
+    """Waypoint error and distance-head accuracy of a GNM beside straight-ahead and map-pose predictors."""
+    from egonav.prediction.evaluation import format_table, run_evaluation
+    from egonav.prediction.gnm_sim import load_gnm_sim
+
+    try:
+        if checkpoint is None or checkpoint.suffix == ".safetensors":
+            model, meta = load_gnm_sim(checkpoint)
+            spacing, name = float(meta["metric_waypoint_spacing"]), "gnm-sim" if checkpoint is None else checkpoint.name
+        else:
+            import torch
+
+            from egonav.prediction.gnm import load_gnm
+
+            model, name = load_gnm(checkpoint), checkpoint.name
+            spacing = float(torch.load(checkpoint, map_location="cpu", weights_only=True)["metric_waypoint_spacing"])
+        rows = run_evaluation(data_dir, model, name, spacing, spacing, seed)
+    except (ValueError, KeyError) as err:
+        _fail(str(err))
+    click.echo(format_table(rows))
+
+
 @main.group("export")
 def export_group() -> None:
     """Export learned models to ONNX."""
@@ -323,6 +356,27 @@ def export_dformerv2(checkpoint: Path, input_size: str, out_file: Path) -> None:
                f"torch on a random input: max |Δlogit| {np.abs(reference - exported).max():.2e}, argmax agreement {agree:.1%}")
 
 
+@export_group.command("gnm-sim")
+@click.option("--checkpoint", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path),
+              help="A checkpoint written by `egonav train gnm`.")
+@click.option("--data", "data_dir", required=True, type=click.Path(file_okay=False, exists=True, path_type=Path),
+              help="The dataset it was trained on (its dataset.yaml is recorded in the metadata).")
+@click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path))
+def export_gnm_sim(checkpoint: Path, data_dir: Path, out_file: Path) -> None:
+    """Write a trained GNM as float16 safetensors with its training facts (the shipped gnm-sim format)."""
+    import yaml
+
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.gnm_sim import write_gnm_sim
+
+    info = yaml.safe_load((data_dir / "dataset.yaml").read_text())
+    try:
+        path = write_gnm_sim(checkpoint, out_file, info)
+    except CheckpointError as err:
+        _fail(str(err))
+    click.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")
+
+
 def _size_hw(value: str) -> tuple[int, int]:
     try:
         height, width = (int(v) for v in value.lower().split("x"))
@@ -346,7 +400,8 @@ def _csv(value: str) -> list[str]:
 @click.option("--resume", is_flag=True, help="Skip the episodes already in OUT/results.jsonl.")
 @click.option("--dynamic", is_flag=True, help="Two people cross the route.")
 @click.option("--lighting-shift", is_flag=True, help="Navigate under the shifted lighting (maps keep the default).")
-@click.option("--predictor", default="default", show_default=True, help="default | gnm:PATH | gnm-onnx:PATH")
+@click.option("--predictor", default="default", show_default=True,
+              help="default (the configuration's) | map-poses | gnm-sim | gnm:PATH | gnm-onnx:PATH")
 @click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
 def bench(presets: str, levels: str, episodes: int, seeds: str | None, workers: int, out_dir: Path, resume: bool,
           dynamic: bool, lighting_shift: bool, predictor: str, success_radius: float) -> None:
@@ -400,11 +455,17 @@ def report(run_dir: Path, plots: bool) -> None:
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("demo-output"),
               show_default=True)
 @click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default="egonav", show_default=True)
-def demo(out_dir: Path, preset_name: str) -> None:
+@click.option("--predictor", default="gnm-sim", show_default=True,
+              help="gnm-sim (shipped, needs torch) | map-poses (weight-free) | gnm:PATH | gnm-onnx:PATH")
+def demo(out_dir: Path, preset_name: str, predictor: str) -> None:
     """The main job: build a scene, collect its map, run one medium episode, print SR/SPL and latency, plot."""
     from egonav.bench.demo import run_demo
 
-    run_demo(out_dir, preset_name, echo=click.echo)
+    try:
+        run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor)
+    except ImportError as err:
+        _fail(f"{err}: the {predictor} predictor needs the torch extra (pip install -e '.[torch]'); "
+              "--predictor map-poses runs without it")
 
 
 @main.group("config")

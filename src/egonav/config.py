@@ -159,6 +159,7 @@ STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
     ("localization", "recovery", True): "egonav.localization:Recovery",
     ("prediction", "predictor", "map-poses"): "egonav.prediction.map_poses:MapPosePredictor",
     ("prediction", "predictor", "gnm"): "egonav.prediction.gnm:GnmPredictor",
+    ("prediction", "predictor", "gnm-sim"): "egonav.prediction.gnm_sim:gnm_sim_predictor",
     ("planner", "kind", "direct"): "egonav.planner.direct:pd_command",
     ("perception", "segmenter", "ground-plane"): "egonav.perception.ground_plane:GroundPlaneSegmenter",
     ("perception", "segmenter", "sim-labels"): "egonav.perception.sim_labels:SimLabelSegmenter",

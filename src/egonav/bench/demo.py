@@ -24,13 +24,15 @@ PANELS = 4
 MOVIE_EVERY = 2  # every second camera frame goes into the GIF
 
 
-def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], None] = print) -> dict:
+def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], None] = print,
+             predictor: str = "gnm-sim") -> dict:
     """Run the demo episode; write figures and tables to ``out_dir``; return the episode's record."""
     started = time.perf_counter()
     out_dir.mkdir(parents=True, exist_ok=True)
-    options = RunOptions(cache_dir=str(out_dir / "cache"))
+    options = RunOptions(predictor=predictor, cache_dir=str(out_dir / "cache"))
     robot = options.robot
-    echo(f"building the scene, collecting its map and running {preset_name} (level {DEMO_LEVEL}, seed {DEMO_SEED}) ...")
+    echo(f"building the scene, collecting its map and running {preset_name} with predictor {predictor} "
+         f"(level {DEMO_LEVEL}, seed {DEMO_SEED}) ...")
     traces, frames, movie = [], [], []
 
     def collect(obs, trace) -> None:

@@ -14,8 +14,9 @@ class PredictionConfig(StageConfig):
     """Which predictor proposes the waypoint ŵ, and how its output is read."""
 
     predictor: str = param(
-        "map-poses", doc="'map-poses' (weight-free: subgoal pose in the matched node's frame) or 'gnm' (checkpoint)",
-        source="DESIGN.md section 4", choices=("map-poses", "gnm"),
+        "map-poses", doc="'map-poses' (weight-free: subgoal pose in the matched node's frame), 'gnm-sim' (the "
+        "shipped simulator-trained GNM; needs torch) or 'gnm' (checkpoint)",
+        source="DESIGN.md section 4", choices=("map-poses", "gnm-sim", "gnm"),
     )
     checkpoint: str = param("", doc="checkpoint file for learned predictors", source="user")
     context_size: int = param(5, doc="past frames given to the model besides the current one",

@@ -1,0 +1,76 @@
+"""The GNM trained on egonav's own simulator, shipped with the package (``--predictor gnm-sim``).
+
+The weights are float16 safetensors (``egonav/prediction/weights/gnm_sim.safetensors``) with the
+training facts in the header metadata: the data's metric waypoint spacing (metres per output unit, which
+replaces the official deployment's 0.05 for this model), epochs, frames and scenes. How the shipped file
+was made is in docs/prediction.md; ``egonav export gnm-sim`` writes such a file from a training checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from importlib import resources
+from pathlib import Path
+
+from egonav.prediction import PredictionConfig
+
+__all__ = ["SHIPPED_WEIGHTS", "gnm_sim_predictor", "load_gnm_sim", "write_gnm_sim"]
+
+SHIPPED_WEIGHTS = Path(str(resources.files("egonav.prediction") / "weights" / "gnm_sim.safetensors"))
+
+
+def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
+    """Convert a training checkpoint (``egonav train gnm``) into float16 safetensors with ``info`` (and the
+    checkpoint's waypoint spacing and epoch count) in the metadata; atomic."""
+    import torch
+    from safetensors.torch import save_file
+
+    from egonav.checkpoints import CheckpointError
+
+    state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    if not isinstance(state, dict) or "model" not in state or "metric_waypoint_spacing" not in state:
+        raise CheckpointError(f"{checkpoint}: not a checkpoint written by `egonav train gnm`")
+    tensors = {k: (v.half() if v.is_floating_point() else v).contiguous() for k, v in state["model"].items()}
+    meta = {"metric_waypoint_spacing": str(state["metric_waypoint_spacing"]), "epochs": str(int(state["epoch"]) + 1),
+            "info": json.dumps(info, sort_keys=True)}
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    save_file(tensors, str(tmp), metadata=meta)
+    tmp.replace(out)
+    return out
+
+
+def load_gnm_sim(path: str | Path | None = None, config: PredictionConfig | None = None):
+    """(GNM in float32 eval mode, metadata dict) from the shipped weights or ``path``."""
+    import torch
+    from safetensors import safe_open
+
+    from egonav.checkpoints import CheckpointError, strict_load
+    from egonav.prediction.gnm import GNM
+
+    path = Path(path) if path is not None else SHIPPED_WEIGHTS
+    if not path.is_file():
+        raise CheckpointError(f"{path}: the simulator-trained GNM weights are missing (reinstall egonav, or "
+                              "retrain them as docs/prediction.md describes)")
+    config = config or PredictionConfig()
+    with safe_open(str(path), framework="pt") as f:
+        meta = dict(f.metadata() or {})
+        state = {k: f.get_tensor(k) for k in f.keys()}
+    if "metric_waypoint_spacing" not in meta:
+        raise CheckpointError(f"{path}: no metric_waypoint_spacing in the metadata; not a gnm-sim weights file")
+    model = GNM(config.context_size, 5, True, 1024, 1024)
+    strict_load(model, {k: (v.float() if v.is_floating_point() else v) for k, v in state.items()},
+                "GNM(context 5, 5 waypoints with angles)")
+    return model.to(torch.float32).eval(), meta
+
+
+def gnm_sim_predictor(config: PredictionConfig | None = None, path: str | Path | None = None):
+    """A GnmPredictor on the simulator-trained weights, metres per unit = the training data's spacing."""
+    from egonav.prediction.gnm import GnmPredictor, torch_runner
+
+    model, meta = load_gnm_sim(path, config)
+    config = dataclasses.replace(config or PredictionConfig(),
+                                 metres_per_unit=float(meta["metric_waypoint_spacing"]))
+    return GnmPredictor(torch_runner(model), config, name="gnm-sim")
