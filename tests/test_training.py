@@ -76,3 +76,34 @@ def test_train_resumes_and_the_checkpoint_loads(dataset_dir, tmp_path):
     assert second.exit_code == 0 and "resuming" in second.output and "epoch 1:" in second.output
     model = load_gnm(out)  # the predictor loads our training checkpoints strictly too
     assert model.context_size == 5
+
+
+def test_gnm_sim_export_round_trips_in_float16(dataset_dir, tmp_path):
+    from egonav.prediction.gnm import preprocess_frames
+    from egonav.prediction.gnm_sim import gnm_sim_predictor, load_gnm_sim
+
+    ckpt, weights = tmp_path / "gnm.pt", tmp_path / "gnm_sim.safetensors"
+    runner = CliRunner()
+    assert runner.invoke(main, ["train", "gnm", "--data", str(dataset_dir), "--out", str(ckpt), "--epochs", "1",
+                                "--batch", "32"]).exit_code == 0
+    result = runner.invoke(main, ["export", "gnm-sim", "--checkpoint", str(ckpt), "--data", str(dataset_dir),
+                                  "--out", str(weights)])
+    assert result.exit_code == 0, result.output
+    assert weights.stat().st_size < 25e6
+    model, meta = load_gnm_sim(weights)
+    spacing = torch.load(ckpt, weights_only=True)["metric_waypoint_spacing"]
+    assert float(meta["metric_waypoint_spacing"]) == pytest.approx(spacing) and meta["epochs"] == "1"
+    reference = load_gnm(ckpt)
+    rng = np.random.default_rng(0)
+    frames = [rng.integers(0, 255, (120, 160, 3), dtype=np.uint8) for _ in range(7)]
+    obs, goal = torch.from_numpy(preprocess_frames(frames[:6])), torch.from_numpy(preprocess_frames(frames[6:]))
+    with torch.no_grad():
+        for a, b in zip(model(obs, goal), reference(obs, goal)):
+            np.testing.assert_allclose(a.numpy(), b.numpy(), atol=0.05, rtol=0.02)  # float16 weights
+    predictor = gnm_sim_predictor(path=weights)
+    assert predictor.config.metres_per_unit == pytest.approx(spacing)
+    with pytest.raises(ValueError, match="not a checkpoint written by `egonav train gnm`"):
+        from egonav.prediction.gnm_sim import write_gnm_sim
+
+        torch.save(model.state_dict(), tmp_path / "plain.pt")
+        write_gnm_sim(tmp_path / "plain.pt", tmp_path / "x.safetensors", {})
