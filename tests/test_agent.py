@@ -1,5 +1,7 @@
 """End-to-end: every preset drives a short episode in the simulator (a small version runs in CI)."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -19,9 +21,11 @@ def options(tmp_path_factory):
     return RunOptions(cache_dir=str(tmp_path_factory.mktemp("cache")), robot=RobotConfig(width_px=160, height_px=120))
 
 
+@pytest.mark.parametrize("predictor", ["default", "gnm-sim"])
 @pytest.mark.parametrize("name", list(PRESETS))
-def test_each_preset_runs_a_short_episode(name, options):
-    record = run_episode(EpisodeSpec(name, "short", 0), options)
+def test_each_preset_runs_a_short_episode(name, predictor, options):
+    record = run_episode(EpisodeSpec(name, "short", 0), dataclasses.replace(options, predictor=predictor))
+    assert record["predictor"] == predictor
     for key in ("preset", "level", "seed", "scene", "success", "spl", "path_length_m", "geodesic_m", "collisions",
                 "steps", "stop_reason", "recoveries", "stage_ms"):
         assert key in record

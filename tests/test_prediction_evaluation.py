@@ -39,7 +39,7 @@ def straight_drive(tmp_path):
 
 def test_straight_ahead_is_exact_on_a_straight_drive(straight_drive):
     samples = evaluation_samples(straight_drive, seed=0)
-    assert [s.frame for s in samples] == list(range(5, 60 - 21, 4))
+    assert [s.frame for s in samples] == list(range(5, 60 - 21, 2))
     (row,) = evaluate_predictors(straight_drive, {"straight": straight_ahead(0.1)}, samples)
     assert row.waypoint_error_m == pytest.approx(0.0, abs=1e-6) and row.direction_error_deg == pytest.approx(0.0, abs=1e-6)
     d = np.array([s.distance for s in samples])

@@ -1,6 +1,6 @@
 """Waypoint-predictor evaluation on held-out simulator drives against the geometric ground truth.
 
-Samples: in every trajectory of a dataset written by ``egonav dataset export --held-out``, every 4th frame
+Samples: in every trajectory of a dataset written by ``egonav dataset export --held-out``, every 2nd frame
 with a full context, and a goal d frames ahead with d uniform in 1 … 20 (seeded). The ground truth of a
 sample is the drive itself: the robot's next positions in its own frame (x forward, y left, metres).
 
@@ -29,7 +29,7 @@ __all__ = ["EvaluationRow", "Sample", "evaluate_predictors", "evaluation_samples
 
 WAYPOINT_INDEX = 2
 TURN_DEG = 15.0
-SAMPLE_EVERY = 4
+SAMPLE_EVERY = 2
 
 # samples → (predicted distances (N,) in frames, or None without a distance head;
 #             waypoints (N, 5, 2) in metres, robot frame)
