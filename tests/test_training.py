@@ -107,3 +107,24 @@ def test_gnm_sim_export_round_trips_in_float16(dataset_dir, tmp_path):
 
         torch.save(model.state_dict(), tmp_path / "plain.pt")
         write_gnm_sim(tmp_path / "plain.pt", tmp_path / "x.safetensors", {})
+
+
+def test_batch_norm_recalibration_is_the_average_over_the_batches():
+    from egonav.prediction.training import recalibrate_batch_norm
+
+    class Tiny(torch.nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.bn = torch.nn.BatchNorm2d(2)
+
+        def forward(self, obs, goal):
+            return self.bn(obs)
+
+    gen = torch.Generator().manual_seed(0)
+    batches = [(torch.randn(8, 2, 3, 3, generator=gen) + k, torch.zeros(1)) for k in range(3)]
+    model = Tiny()
+    model.bn.running_mean.fill_(100.0)
+    recalibrate_batch_norm(model, batches, 2, "cpu")  # only the first two batches count
+    expected = torch.stack([b[0].mean(dim=(0, 2, 3)) for b in batches[:2]]).mean(0)
+    torch.testing.assert_close(model.bn.running_mean, expected)
+    assert model.bn.momentum == 0.1 and not model.training

@@ -17,8 +17,14 @@ Augmentation (``augment=True``, used by ``train_gnm``). The official recipe appl
 and resize; our simulator's scenes are far less varied than the official real-world datasets, so we add two
 label-consistent augmentations, drawn once per sample and applied to the context and the goal alike:
 a horizontal mirror (probability 0.5; the labels' lateral coordinate and yaw sine change sign) and a
-brightness/contrast jitter (gain 0.7–1.3, offset ±20 grey levels). Checkpoints (our own, resumable) hold
-the state_dict, the optimiser state and the epoch.
+brightness/contrast jitter (gain 0.7–1.3, offset ±20 grey levels).
+
+BatchNorm statistics (a deviation from the official loop). The running averages that eval mode uses lag
+the weights while these change quickly early in training; measured on training samples after 4 epochs:
+loss 0.393 in eval mode against 0.318 in train mode. After every epoch the statistics are therefore
+re-estimated with the epoch's final weights (a cumulative average over ``BN_CALIBRATION_BATCHES``
+training batches, no gradient), which brought the eval-mode loss to 0.316. Checkpoints (our own,
+resumable) hold the state_dict, the optimiser state and the epoch.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ __all__ = ["TrainConfig", "TrajectoryDataset", "gnm_loss", "train_gnm"]
 
 MAX_DIST, MIN_ACTION_DIST, MAX_ACTION_DIST = 20, 2, 10
 ALPHA = 0.5
+BN_CALIBRATION_BATCHES = 40
 
 
 @dataclass(frozen=True)
@@ -132,6 +139,25 @@ def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
     return ALPHA * 1e-2 * dist_loss + (1 - ALPHA) * action_loss
 
 
+def recalibrate_batch_norm(model: torch.nn.Module, loader, batches: int, device: str) -> None:
+    """Re-estimate every BatchNorm's running mean/variance as the cumulative average over ``batches``
+    batches with the current weights (train-mode forward passes without gradient)."""
+    norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
+    momenta = [m.momentum for m in norms]
+    for m in norms:
+        m.reset_running_stats()
+        m.momentum = None
+    model.train()
+    with torch.no_grad():
+        for k, (obs, goal, *_) in enumerate(loader):
+            if k >= batches:
+                break
+            model(obs.to(device), goal.to(device))
+    for m, momentum in zip(norms, momenta):
+        m.momentum = momentum
+    model.eval()
+
+
 def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path:
     """Train (or resume training of) a GNM; the checkpoint at ``out`` is rewritten after every epoch."""
     torch.manual_seed(config.seed)
@@ -160,6 +186,7 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
             loss.backward()
             optimiser.step()
             losses.append(loss.item())
+        recalibrate_batch_norm(model, loader, BN_CALIBRATION_BATCHES, config.device)
         tmp = out.with_name(f".{out.name}.tmp")
         torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
                     "metric_waypoint_spacing": dataset.spacing}, tmp)
