@@ -256,12 +256,14 @@ def train_group() -> None:
 @click.option("--epochs", type=click.IntRange(min=1), default=10, show_default=True)
 @click.option("--batch", type=click.IntRange(min=1), default=64, show_default=True)
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:0, …")
-def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str) -> None:
+@click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=7e-4, show_default=True,
+              help="Adam learning rate (the official 7e-4); also applied when resuming, for a step decay.")
+def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float) -> None:
     """Train GNM with the official losses and goal sampling."""
     from egonav.prediction.training import TrainConfig, train_gnm
 
     try:
-        train_gnm(data_dir, out_file, TrainConfig(epochs=epochs, batch=batch, device=device), log=click.echo)
+        train_gnm(data_dir, out_file, TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr), log=click.echo)
     except ValueError as err:
         _fail(str(err))
 

@@ -171,8 +171,10 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
         state = torch.load(out, map_location=config.device, weights_only=True)
         model.load_state_dict(state["model"], strict=True)
         optimiser.load_state_dict(state["optimizer"])
+        for group in optimiser.param_groups:
+            group["lr"] = config.lr  # the configured rate wins over the stored one (a step decay on resume)
         start = int(state["epoch"]) + 1
-        log(f"resuming from {out} after epoch {start - 1}")
+        log(f"resuming from {out} after epoch {start - 1} (lr {config.lr:g})")
     for epoch in range(start, config.epochs):
         began = time.perf_counter()
         model.train()
