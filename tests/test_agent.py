@@ -71,3 +71,19 @@ def test_step_before_reset_and_bad_goal_are_refused(options):
     _, world = find_episode("short", 0, options, make_backend("hog"))
     with pytest.raises(NodeNotInMapError):
         agent.reset(world.topomap, 10**6)
+
+
+def test_the_configured_predictor_is_the_default():
+    from egonav.agent import make_predictor
+    from egonav.config import load_config
+
+    pytest.importorskip("torch")
+    config = load_config({"prediction": {"predictor": "gnm-sim"}})
+    predictor = make_predictor("default", config)
+    from egonav.prediction.gnm_sim import load_gnm_sim
+
+    spacing = float(load_gnm_sim()[1]["metric_waypoint_spacing"])
+    assert predictor.name == "gnm-sim" and predictor.config.metres_per_unit == pytest.approx(spacing)
+    assert make_predictor("default", preset("egonav")).name == "map-poses"
+    with pytest.raises(ValueError, match="needs prediction.checkpoint"):
+        make_predictor("default", load_config({"prediction": {"predictor": "gnm"}}))
