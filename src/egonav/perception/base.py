@@ -7,7 +7,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from PIL import Image
 
-__all__ = ["Segmentation", "Segmenter", "check_rgbd", "segmentation_from_logits"]
+__all__ = ["Segmentation", "Segmenter", "check_rgbd", "imagenet_normalise", "resize_rgbd", "segmentation_from_logits"]
+
+IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
+IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 
 
 class Segmentation:
@@ -35,6 +38,21 @@ def check_rgbd(rgb: np.ndarray, depth: np.ndarray) -> None:
     if not isinstance(depth, np.ndarray) or depth.shape != rgb.shape[:2] or not np.issubdtype(depth.dtype, np.floating):
         raise ValueError(f"depth must be an H×W float array of metres matching rgb {rgb.shape[:2]}, "
                          f"got {getattr(depth, 'shape', None)} {getattr(depth, 'dtype', '')}")
+
+
+def resize_rgbd(rgb: np.ndarray, depth: np.ndarray, size_wh: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """A frame at a network's input size: RGB bilinear (uint8), depth nearest (float32 metres, NaN and
+    inf set to 0 = invalid)."""
+    clean = np.nan_to_num(depth.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
+    if (rgb.shape[1], rgb.shape[0]) == tuple(size_wh):
+        return rgb, clean
+    return (np.asarray(Image.fromarray(rgb).resize(size_wh, Image.BILINEAR)),
+            np.asarray(Image.fromarray(clean, mode="F").resize(size_wh, Image.NEAREST), dtype=np.float32))
+
+
+def imagenet_normalise(rgb: np.ndarray) -> np.ndarray:
+    """H×W×3 uint8 → (1, 3, H, W) float32: /255, ImageNet mean/std per channel position."""
+    return (((rgb.astype(np.float32) / 255.0) - IMAGENET_MEAN) / IMAGENET_STD).transpose(2, 0, 1)[None].copy()
 
 
 def segmentation_from_logits(logits: np.ndarray, size_hw: tuple[int, int], traversable_classes: np.ndarray,

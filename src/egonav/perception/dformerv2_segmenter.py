@@ -22,9 +22,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
-from egonav.perception.base import Segmentation, check_rgbd, segmentation_from_logits
+from egonav.perception.base import Segmentation, check_rgbd, imagenet_normalise, resize_rgbd, segmentation_from_logits
 
 __all__ = ["DATASETS", "TRAVERSABLE_CLASSES", "DFormerV2Segmenter", "DatasetSpec", "encode_depth", "encode_rgb"]
 
@@ -47,8 +46,6 @@ TRAVERSABLE_CLASSES = (1, 19)  # floor, floor mat (both label sets)
 # matplotlib "Greys_r" at 0, 1/8, …, 1 (measured; the official datasets store depth through it)
 _GREYS_R_X = np.linspace(0.0, 1.0, 9)
 _GREYS_R_Y = np.array([0.0, 0.145, 0.322, 0.451, 0.588, 0.741, 0.851, 0.941, 1.0])
-_RGB_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
-_RGB_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 
 LogitsRunner = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
@@ -56,8 +53,7 @@ LogitsRunner = Callable[[np.ndarray, np.ndarray], np.ndarray]
 def encode_rgb(rgb: np.ndarray, bgr: bool) -> np.ndarray:
     """H×W×3 uint8 RGB → (1, 3, H, W) float32: channel order of the checkpoint, /255, ImageNet mean/std
     applied position-wise (as the official loader does on its BGR arrays)."""
-    x = rgb[..., ::-1] if bgr else rgb
-    return (((x.astype(np.float32) / 255.0) - _RGB_MEAN) / _RGB_STD).transpose(2, 0, 1)[None].copy()
+    return imagenet_normalise(rgb[..., ::-1] if bgr else rgb)
 
 
 def encode_depth(depth: np.ndarray) -> np.ndarray:
@@ -123,10 +119,7 @@ class DFormerV2Segmenter:
     def encode(self, rgb: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The network inputs (1, 3, h, w) for a frame, at the input size."""
         h, w = self.input_size_hw
-        if rgb.shape[:2] != (h, w):
-            rgb = np.asarray(Image.fromarray(rgb).resize((w, h), Image.BILINEAR))
-            clean = np.nan_to_num(depth.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-            depth = np.asarray(Image.fromarray(clean, mode="F").resize((w, h), Image.NEAREST))
+        rgb, depth = resize_rgbd(rgb, depth, (w, h))
         return encode_rgb(rgb, DATASETS[self.dataset].bgr), encode_depth(depth)
 
     def segment(self, rgb: np.ndarray, depth: np.ndarray) -> Segmentation:

@@ -12,15 +12,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from PIL import Image
 
 from egonav.onnx_io import ort_session
-from egonav.perception.base import Segmentation, check_rgbd, segmentation_from_logits
+from egonav.perception.base import Segmentation, check_rgbd, imagenet_normalise, resize_rgbd, segmentation_from_logits
 
 __all__ = ["OnnxSegmenter"]
-
-_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
-_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 
 
 class OnnxSegmenter:
@@ -40,9 +36,7 @@ class OnnxSegmenter:
         check_rgbd(rgb, depth)
         h, w = depth.shape
         size = self.input_size or (w, h)
-        rgb_in = np.asarray(Image.fromarray(rgb).resize(size, Image.BILINEAR), dtype=np.float32) / 255.0
-        depth_clean = np.nan_to_num(depth.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
-        depth_in = np.asarray(Image.fromarray(depth_clean, mode="F").resize(size, Image.NEAREST), dtype=np.float32)
-        feeds = {"rgb": ((rgb_in - _MEAN) / _STD).transpose(2, 0, 1)[None], "depth": depth_in[None, None]}
+        rgb_in, depth_in = resize_rgbd(rgb, depth, size)
+        feeds = {"rgb": imagenet_normalise(rgb_in), "depth": depth_in[None, None]}
         logits = self.session.run(None, {name: feeds[name] for name in self.inputs})[0][0]
         return segmentation_from_logits(logits, (h, w), self.traversable_classes, self.threshold)

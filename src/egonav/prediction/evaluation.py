@@ -108,10 +108,8 @@ def map_poses_true_poses(data: TrajectoryDataset) -> BatchPredictor:
     def predict(samples: list[Sample]):
         out = np.zeros((len(samples), 5, 2))
         for n, s in enumerate(samples):
-            _, pos, yaw = data.trajectories[s.trajectory]
-            c, si = np.cos(yaw[s.frame]), np.sin(yaw[s.frame])
-            delta = pos[s.frame + s.distance] - pos[s.frame]
-            local = np.array([c * delta[0] + si * delta[1], -si * delta[0] + c * delta[1]])
+            goal_xy = data.trajectories[s.trajectory][1][s.frame + s.distance]
+            local = data.robot_frame(s.trajectory, s.frame, goal_xy)
             unit = local / (np.linalg.norm(local) + 1e-9)
             ranges = np.linalg.norm(data.labels(s.trajectory, s.frame)[:, :2], axis=1) * data.spacing
             out[n] = ranges[:, None] * unit[None]

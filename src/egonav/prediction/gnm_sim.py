@@ -46,7 +46,6 @@ def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
 
 def load_gnm_sim(path: str | Path | None = None, config: PredictionConfig | None = None):
     """(GNM in float32 eval mode, metadata dict) from the shipped weights or ``path``."""
-    import torch
     from safetensors import safe_open
 
     from egonav.checkpoints import CheckpointError, strict_load
@@ -65,7 +64,7 @@ def load_gnm_sim(path: str | Path | None = None, config: PredictionConfig | None
     model = GNM(config.context_size, 5, True, 1024, 1024)
     strict_load(model, {k: (v.float() if v.is_floating_point() else v) for k, v in state.items()},
                 "GNM(context 5, 5 waypoints with angles)")
-    return model.to(torch.float32).eval(), meta
+    return model.eval(), meta
 
 
 def gnm_sim_predictor(config: PredictionConfig | None = None, path: str | Path | None = None):

@@ -40,6 +40,7 @@ import yaml
 from PIL import Image
 from torch.nn import functional as F
 
+from egonav.geometry import Pose2D
 from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
 
 __all__ = ["TrainConfig", "TrajectoryDataset", "gnm_loss", "train_gnm"]
@@ -92,11 +93,14 @@ class TrajectoryDataset(torch.utils.data.Dataset):
         """(len_traj_pred, 4) action label of frame ``i`` of trajectory ``t``: future positions in the
         robot frame (x forward, y left) in waypoint spacings, and (cos, sin) of the relative yaw."""
         _, pos, yaw = self.trajectories[t]
-        c, s = np.cos(yaw[i]), np.sin(yaw[i])
-        delta = pos[i + 1:i + 1 + self.len_traj_pred] - pos[i]
-        local = np.stack([c * delta[:, 0] + s * delta[:, 1], -s * delta[:, 0] + c * delta[:, 1]], axis=1) / self.spacing
+        local = self.robot_frame(t, i, pos[i + 1:i + 1 + self.len_traj_pred]) / self.spacing
         dyaw = yaw[i + 1:i + 1 + self.len_traj_pred] - yaw[i]
         return np.column_stack([local, np.cos(dyaw), np.sin(dyaw)]).astype(np.float32)
+
+    def robot_frame(self, t: int, i: int, points: np.ndarray) -> np.ndarray:
+        """World points (..., 2) in the robot frame of frame ``i`` of trajectory ``t`` (m)."""
+        _, pos, yaw = self.trajectories[t]
+        return Pose2D(float(pos[i, 0]), float(pos[i, 1]), float(yaw[i])).inverse().apply(points)
 
     def __getitem__(self, k: int):
         t, i = self.index[k]

@@ -6,8 +6,9 @@ the official training rate) and ``traj_data.pkl``, a pickled dict with ``positio
 changes every few seconds (0.2–0.6 m/s), the robot wanders up to 0.3 m off the centre line, every 8–20 s
 it veers up to 0.7 m off the route and recovers, and the lighting is the default or the shifted one.
 Scenes use seeds from 1000 on, disjoint from the benchmark's evaluation (0–3) and tuning (100) scenes
-and from the predictor evaluation's held-out scenes (``HELDOUT_SEED_BASE``, 5000 on). ``dataset.yaml`` records the metric waypoint
-spacing (mean distance between frames) that the official data configuration asks for.
+and from the predictor evaluation's held-out scenes (``HELDOUT_SEED_BASE``, 5000 on). ``dataset.yaml``
+records the metric waypoint spacing (mean distance between frames) that the official data configuration
+asks for.
 
 A trajectory is written into a temporary folder and renamed when complete, so an interrupted export
 resumes where it stopped and never leaves a partial trajectory.
