@@ -68,3 +68,20 @@ def test_held_out_scenes_are_disjoint_from_training(tmp_path):
 
     folders = export_dataset(tmp_path, 1, trajectories_per_scene=1, held_out=True)
     assert folders[0].name == f"playroom{HELDOUT_SEED_BASE}_0"
+
+
+def test_drive_heading_changes_smoothly():
+    _, poses, _ = _scene_drive(2)
+    turn = np.degrees(np.abs(np.angle(np.exp(1j * np.diff(poses[:, 2])))))
+    assert turn.max() < 15.0 + 5.0  # the on-the-spot turn rate plus camera jitter: no jumps
+    still = np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1) < 1e-9
+    assert (turn[still] > 10.0).any()  # the tour reverses somewhere: the robot turns on the spot
+
+
+def test_turns_in_place_rotate_in_bounded_steps():
+    from egonav.sim.dataset import _turns_in_place
+
+    poses = _turns_in_place(np.array([[0.0, 0.0, 0.0], [0.0, 0.0, np.pi], [0.1, 0.0, np.pi]]), np.radians(15))
+    assert len(poses) == 13 + 1  # 180° in twelve 15° steps, then the move
+    np.testing.assert_allclose(np.degrees(np.diff(poses[:13, 2])), 15.0)
+    np.testing.assert_allclose(poses[:13, :2], 0.0)

@@ -63,3 +63,22 @@ def test_a_rotated_predictor_is_off_by_its_rotation(straight_drive):
     (row,) = evaluate_predictors(straight_drive, {"rotated": rotated}, samples)
     assert row.direction_error_deg == pytest.approx(30.0)
     assert row.waypoint_error_m == pytest.approx(2 * 0.3 * np.sin(angle / 2))  # chord at the 0.3 m waypoint
+
+
+def test_direction_error_ignores_samples_without_motion(tmp_path):
+    n_move, n_still = 40, 40
+    moving = np.column_stack([0.1 * np.arange(n_move), np.zeros(n_move)])
+    jitter = np.random.default_rng(3).normal(0.0, 1e-3, (n_still, 2))  # standing still: no direction
+    _write_drive(tmp_path, "stop_0", np.vstack([moving, moving[-1] + jitter]), np.zeros(n_move + n_still))
+    (tmp_path / "dataset.yaml").write_text(yaml.safe_dump({"metric_waypoint_spacing": 0.1}))
+    data = TrajectoryDataset(tmp_path)
+    angle = np.radians(30.0)
+
+    def rotated(batch):
+        ahead = np.column_stack([0.1 * np.arange(1, 6) * np.cos(angle), 0.1 * np.arange(1, 6) * np.sin(angle)])
+        return None, np.repeat(ahead[None], len(batch), axis=0)
+
+    samples = evaluation_samples(data, seed=4)
+    assert any(s.frame > n_move for s in samples)
+    (row,) = evaluate_predictors(data, {"rotated": rotated}, samples)
+    assert row.direction_error_deg == pytest.approx(30.0)

@@ -128,3 +128,32 @@ def test_batch_norm_recalibration_is_the_average_over_the_batches():
     expected = torch.stack([b[0].mean(dim=(0, 2, 3)) for b in batches[:2]]).mean(0)
     torch.testing.assert_close(model.bn.running_mean, expected)
     assert model.bn.momentum == 0.1 and not model.training
+
+
+def test_onnx_export_of_gnm_sim_keeps_its_metres_per_unit(tmp_path):
+    pytest.importorskip("onnxruntime")
+    from egonav.geometry import Pose2D
+    from egonav.prediction import PredictionConfig
+    from egonav.prediction.base import SubgoalQuery
+    from egonav.prediction.gnm_sim import gnm_sim_predictor, load_gnm_sim
+    from egonav.prediction.onnx_gnm import onnx_predictor
+
+    out = tmp_path / "gnm_sim.onnx"
+    result = CliRunner().invoke(main, ["export", "gnm", "--checkpoint", "gnm-sim", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    exported = onnx_predictor(out, PredictionConfig(metres_per_unit=0.05))
+    assert exported.config.metres_per_unit == pytest.approx(float(load_gnm_sim()[1]["metric_waypoint_spacing"]))
+    shipped = gnm_sim_predictor()
+    rng = np.random.default_rng(1)
+    for t in range(6):
+        frame = rng.integers(0, 255, (120, 160, 3), dtype=np.uint8)
+        exported.push(frame, 0.25 * t)
+        shipped.push(frame, 0.25 * t)
+    query = SubgoalQuery(rng.integers(0, 255, (120, 160, 3), dtype=np.uint8), Pose2D(0, 0, 0), Pose2D(1, 0, 0))
+    np.testing.assert_allclose(exported.predict(query).waypoints, shipped.predict(query).waypoints, atol=1e-4)
+
+
+def test_export_gnm_names_a_missing_checkpoint(tmp_path):
+    result = CliRunner().invoke(main, ["export", "gnm", "--checkpoint", str(tmp_path / "none.pth"),
+                                       "--out", str(tmp_path / "x.onnx")])
+    assert result.exit_code == 2 and "no such checkpoint file" in result.output

@@ -307,20 +307,30 @@ def export_group() -> None:
 
 
 @export_group.command("gnm")
-@click.option("--checkpoint", required=True, type=click.Path(dir_okay=False, exists=True, path_type=Path),
-              help="GNM checkpoint (the official .pth or a state_dict).")
+@click.option("--checkpoint", required=True,
+              help="GNM checkpoint: the official .pth or a state_dict, a gnm-sim .safetensors file, or "
+                   "'gnm-sim' for the shipped weights.")
 @click.option("--out", "out_file", required=True, type=click.Path(dir_okay=False, path_type=Path))
-def export_gnm(checkpoint: Path, out_file: Path) -> None:
-    """Write a GNM checkpoint as ONNX and check it against torch."""
+def export_gnm(checkpoint: str, out_file: Path) -> None:
+    """Write a GNM checkpoint as ONNX and check it against torch (gnm-sim weights record their metres
+    per unit in the ONNX metadata)."""
     from egonav.checkpoints import CheckpointError
     from egonav.prediction.gnm import load_gnm, torch_runner
+    from egonav.prediction.gnm_sim import load_gnm_sim
     from egonav.prediction.onnx_gnm import export_gnm_onnx, onnx_runner
 
+    metres_per_unit = None
     try:
-        model = load_gnm(checkpoint)
+        if checkpoint == "gnm-sim" or checkpoint.endswith(".safetensors"):
+            model, meta = load_gnm_sim(None if checkpoint == "gnm-sim" else checkpoint)
+            metres_per_unit = float(meta["metric_waypoint_spacing"])
+        elif not Path(checkpoint).is_file():
+            _fail(f"{checkpoint}: no such checkpoint file")
+        else:
+            model = load_gnm(checkpoint)
     except CheckpointError as err:
         _fail(str(err))
-    export_gnm_onnx(model, out_file)
+    export_gnm_onnx(model, out_file, metres_per_unit=metres_per_unit)
     rng = np.random.default_rng(0)
     obs = rng.standard_normal((1, 18, 64, 85)).astype(np.float32)
     goal = rng.standard_normal((1, 3, 64, 85)).astype(np.float32)

@@ -5,8 +5,9 @@ with a full context, and a goal d frames ahead with d uniform in 1 … 20 (seede
 sample is the drive itself: the robot's next positions in its own frame (x forward, y left, metres).
 
 Metrics (waypoint index 2, the one the agent uses, on samples with 2 < d < 10, where GNM is trained to
-act): the error |ŵ − w| in metres; the direction error |∠ŵ − ∠w| in degrees, over all such samples and
-over the turning ones (|∠w| > 15°); the distance head's mean absolute error (frames) and the fraction
+act): the error |ŵ − w| in metres; the direction error |∠ŵ − ∠w| in degrees, over the samples where the
+robot moves (|w| ≥ 0.1 m: on-the-spot turns have no direction) and over the turning ones among them
+(|∠w| > 15°); the distance head's mean absolute error (frames) and the fraction
 within ±2 frames of d, over all samples.
 
 Predictors compared: a GNM (the shipped ``gnm-sim`` or any checkpoint); *straight ahead* (waypoints on
@@ -29,6 +30,7 @@ __all__ = ["EvaluationRow", "Sample", "evaluate_predictors", "evaluation_samples
 
 WAYPOINT_INDEX = 2
 TURN_DEG = 15.0
+MIN_MOVE_M = 0.1
 SAMPLE_EVERY = 2
 
 # samples → (predicted distances (N,) in frames, or None without a distance head;
@@ -82,7 +84,8 @@ def evaluate_predictors(data: TrajectoryDataset, predictors: dict[str, BatchPred
     d = np.array([s.distance for s in samples], dtype=float)
     acting = (d > MIN_ACTION_DIST) & (d < MAX_ACTION_DIST)
     w = truth[acting, WAYPOINT_INDEX]
-    turning = np.abs(_angle_deg(w)) > TURN_DEG
+    moving = np.linalg.norm(w, axis=1) >= MIN_MOVE_M
+    turning = moving & (np.abs(_angle_deg(w)) > TURN_DEG)
     rows = []
     for name, predict in predictors.items():
         dist, waypoints = predict(samples)
@@ -90,7 +93,7 @@ def evaluate_predictors(data: TrajectoryDataset, predictors: dict[str, BatchPred
         err = np.linalg.norm(p - w, axis=1)
         gap = _angle_gap_deg(_angle_deg(p), _angle_deg(w))
         rows.append(EvaluationRow(
-            name, int(acting.sum()), float(err.mean()), float(np.median(err)), float(gap.mean()),
+            name, int(acting.sum()), float(err.mean()), float(np.median(err)), float(gap[moving].mean()),
             int(turning.sum()), float(gap[turning].mean()) if turning.any() else float("nan"),
             None if dist is None else float(np.abs(dist - d).mean()),
             None if dist is None else float((np.abs(dist - d) <= 2).mean())))

@@ -1,7 +1,13 @@
-"""GNM as ONNX: export from the torch model and run with onnxruntime (CPU by default)."""
+"""GNM as ONNX: export from the torch model and run with onnxruntime (CPU by default).
+
+An export may record the model's metres per output unit in its metadata (``metres_per_unit``; the
+gnm-sim weights carry their training data's waypoint spacing); the predictor then uses it instead of
+``prediction.metres_per_unit``.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +19,12 @@ from egonav.prediction.gnm import GNM, IMAGE_SIZE, GnmPredictor, Runner
 __all__ = ["export_gnm_onnx", "onnx_predictor", "onnx_runner"]
 
 
-def export_gnm_onnx(model: GNM, path: str | Path, opset: int = 17) -> Path:
-    """Write ``model`` (eval mode) as ONNX with inputs obs, goal and outputs distance, actions (dynamic batch)."""
+METRES_PER_UNIT_KEY = "metres_per_unit"
+
+
+def export_gnm_onnx(model: GNM, path: str | Path, opset: int = 17, metres_per_unit: float | None = None) -> Path:
+    """Write ``model`` (eval mode) as ONNX with inputs obs, goal and outputs distance, actions (dynamic
+    batch); ``metres_per_unit`` (m per output unit), when given, goes into the metadata."""
     import torch
 
     width, height = IMAGE_SIZE
@@ -22,12 +32,16 @@ def export_gnm_onnx(model: GNM, path: str | Path, opset: int = 17) -> Path:
     goal = torch.zeros(1, 3, height, width)
     batch = {0: "batch"}
     return export_onnx(model, (obs, goal), path, ["obs", "goal"], ["distance", "actions"], opset=opset,
-                       dynamic_axes={"obs": batch, "goal": batch, "distance": batch, "actions": batch})
+                       dynamic_axes={"obs": batch, "goal": batch, "distance": batch, "actions": batch},
+                       metadata=None if metres_per_unit is None else {METRES_PER_UNIT_KEY: f"{metres_per_unit:.6g}"})
 
 
 def onnx_runner(path: str | Path, threads: int = 2, providers: list[str] | None = None) -> Runner:
     """A GNM runner on onnxruntime (``providers`` default to the CPU)."""
-    session = ort_session(path, threads, providers)
+    return _runner(ort_session(path, threads, providers))
+
+
+def _runner(session) -> Runner:
 
     def run(obs: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         dist, actions = session.run(["distance", "actions"], {"obs": obs, "goal": goal})
@@ -36,5 +50,11 @@ def onnx_runner(path: str | Path, threads: int = 2, providers: list[str] | None 
     return run
 
 
-def onnx_predictor(path: str | Path, config: PredictionConfig | None = None) -> GnmPredictor:
-    return GnmPredictor(onnx_runner(path), config, name=f"gnm-onnx:{Path(path).name}")
+def onnx_predictor(path: str | Path, config: PredictionConfig | None = None, threads: int = 2) -> GnmPredictor:
+    """A GnmPredictor on an ONNX export; its recorded metres per unit, if any, win over the configuration's."""
+    session = ort_session(path, threads)
+    config = config or PredictionConfig()
+    recorded = session.get_modelmeta().custom_metadata_map.get(METRES_PER_UNIT_KEY)
+    if recorded is not None:
+        config = dataclasses.replace(config, metres_per_unit=float(recorded))
+    return GnmPredictor(_runner(session), config, name=f"gnm-onnx:{Path(path).name}")

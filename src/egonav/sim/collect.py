@@ -20,7 +20,7 @@ from egonav.sim.robot import RobotConfig
 from egonav.sim.scene import Scene
 from egonav.topomap import Frame, MapBuildConfig, TopoMap, build_topomap
 
-__all__ = ["CollectionConfig", "collect_map", "tour_path"]
+__all__ = ["CollectionConfig", "collect_map", "resample_path", "tour_path"]
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,7 @@ def tour_path(scene: Scene, free: FreeSpace, rng: np.random.Generator) -> np.nda
     return np.concatenate([outbound, outbound[-2::-1]])
 
 
-def _resample(path: np.ndarray, spacing: float) -> np.ndarray:
+def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
     """Points every ``spacing`` metres of arc length along a polyline."""
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     arc = np.concatenate([[0.0], np.cumsum(seg)])
@@ -93,7 +93,7 @@ def _resample(path: np.ndarray, spacing: float) -> np.ndarray:
 def tour_poses(path: np.ndarray, config: CollectionConfig) -> np.ndarray:
     """(N, 3) recorded poses every node spacing along a dense path, heading along the smoothed direction."""
     step = 0.01
-    dense = _resample(path, step)
+    dense = resample_path(path, step)
     direction = np.gradient(dense, axis=0)
     window = max(1, int(round(config.heading_smoothing_m / step)))
     kernel = np.ones(window) / window

@@ -2,9 +2,10 @@
 
 Each trajectory is a folder ``<scene>_<k>/`` of numbered frames ``0.jpg, 1.jpg, …`` (160×120 RGB, 4 Hz,
 the official training rate) and ``traj_data.pkl``, a pickled dict with ``position`` (T, 2) and ``yaw``
-(T,) float64 world poses (m, rad). A drive follows a scene's tour with realistic variation: the speed
-changes every few seconds (0.2–0.6 m/s), the robot wanders up to 0.3 m off the centre line, every 8–20 s
-it veers up to 0.7 m off the route and recovers, and the lighting is the default or the shifted one.
+(T,) float64 world poses (m, rad). A drive follows a scene's tour, smoothed the way a teleoperated robot
+drives it, with realistic variation: the speed changes every few seconds (0.2–0.6 m/s), the robot wanders
+up to 0.3 m off the centre line, every 8–20 s it veers up to 0.7 m off the route and recovers, it turns on
+the spot where the tour reverses, and the lighting is the default or the shifted one.
 Scenes use seeds from 1000 on, disjoint from the benchmark's evaluation (0–3) and tuning (100) scenes
 and from the predictor evaluation's held-out scenes (``HELDOUT_SEED_BASE``, 5000 on). ``dataset.yaml``
 records the metric waypoint spacing (mean distance between frames) that the official data configuration
@@ -24,8 +25,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 from PIL import Image
+from scipy import ndimage
 
-from egonav.sim.collect import tour_path
+from egonav.sim.collect import resample_path, tour_path
 from egonav.sim.freespace import FreeSpace
 from egonav.sim.layouts import FAMILIES, generate_scene
 from egonav.sim.render import Lighting, MujocoRenderer
@@ -40,61 +42,108 @@ IMAGE_SIZE = (160, 120)
 _MAX_OFFSET_M = 0.3
 _RECOVERY_OFFSET_M = (0.35, 0.7)
 _RECOVERY_EVERY_S = (8.0, 20.0)
+_MEAN_SPEED = 0.4  # m/s, converts the manoeuvres' time intervals to arc length
+_WANDER_SLOPE, _VEER_SLOPE, _RETURN_SLOPE = 0.15, 0.6, 0.25  # offset change per metre travelled
+_DRIVE_STEP_M = 0.02
+_TURN_IN_PLACE_DEG_PER_FRAME = 15.0  # 60°/s at 4 Hz
+_PATH_SMOOTHING_M, _OFFSET_SMOOTHING_M = 0.6, 0.15
 
 
 def drive(path: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> np.ndarray:
-    """(T, 3) poses at 4 Hz along a dense path.
+    """(T, 3) poses at 4 Hz along a dense path, driven the way a teleoperated robot moves.
 
-    Variation: the speed changes every 2–6 s (0.2–0.6 m/s) and the robot wanders up to 0.3 m off the
-    centre line. Every 8–20 s a recovery manoeuvre happens: the robot veers off quickly (0.12 m per
-    frame) to 0.35–0.7 m beside the path and steers back slowly (0.04 m per frame), so that most frames
-    of the manoeuvre show a robot off the route turning back onto it. Offsets that would leave free space
-    are cut short. The heading is the direction of the robot's own motion (a diff-drive robot does not
-    slide sideways), smoothed over the next 0.3 m.
+    The grid path is first smoothed (Gaussian, σ = 0.6 m of arc) so that its heading changes gradually
+    instead of in 45° grid steps. Along it the robot keeps a lateral offset that changes with a bounded
+    slope per metre travelled, so the heading never deviates more than about 30° from the route:
+
+    * wander: every 2–6 s a new offset target up to 0.3 m either side, approached at 0.15 m per metre;
+    * recovery manoeuvres: every 8–20 s a veer to 0.35–0.7 m beside the route at 0.6 m per metre, then
+      a slow return to the centre line at 0.25 m per metre, so that most frames of a manoeuvre show a robot
+      off the route turning back onto it.
+
+    The offset profile is smoothed too (σ = 0.15 m); offsets that would leave free space are cut to the
+    largest free fraction. The speed changes every 2–6 s (0.2–0.6 m/s). The heading is the direction of
+    the robot's own motion (a diff-drive robot does not slide sideways) plus 0.6° of camera jitter; where
+    the route reverses (a dead end of the tour) the robot turns on the spot at 60°/s.
     """
-    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    arc = np.concatenate([[0.0], np.cumsum(seg)])
-    s, points = 0.0, []
-    speed, next_change = rng.uniform(0.2, 0.6), 0.0
-    offset, offset_target, rate = 0.0, 0.0, 0.03
-    next_recovery = rng.uniform(*_RECOVERY_EVERY_S)
-    while s < arc[-1]:
-        t = len(points) / FRAME_RATE_HZ
-        if t >= next_recovery:
-            offset_target = rng.choice([-1.0, 1.0]) * rng.uniform(*_RECOVERY_OFFSET_M)
-            rate, next_recovery = 0.12, t + rng.uniform(*_RECOVERY_EVERY_S)
-        elif t >= next_change:
+    step = _DRIVE_STEP_M
+    route = resample_path(path, step)
+    centre = _smoothed(route, _PATH_SMOOTHING_M / step)
+    centre[~free.is_free(centre)] = route[~free.is_free(centre)]  # where smoothing cut a corner too tight
+    tangent = np.gradient(centre, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
+    normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
+    offset = _smoothed(_offset_profile(len(centre), step, rng), _OFFSET_SMOOTHING_M / step)
+    fraction = np.zeros(len(centre))
+    for f in (0.25, 0.5, 0.75, 1.0):  # the largest tried fraction of the offset that keeps the robot free
+        fraction[free.is_free(centre + normal * (offset * f)[:, None])] = f
+    points = centre + normal * (_smoothed(offset * fraction, _OFFSET_SMOOTHING_M / step))[:, None]
+    points[~free.is_free(points)] = centre[~free.is_free(points)]
+    samples, s, speed, next_change = [], 0.0, rng.uniform(0.2, 0.6), 0.0
+    arc_end = (len(points) - 1) * step
+    while s <= arc_end:
+        t = len(samples) / FRAME_RATE_HZ
+        if t >= next_change:
             speed, next_change = rng.uniform(0.2, 0.6), t + rng.uniform(2.0, 6.0)
-            offset_target, rate = rng.uniform(-_MAX_OFFSET_M, _MAX_OFFSET_M), 0.03
-        offset += np.clip(offset_target - offset, -rate, rate)
-        if rate > 0.1 and abs(offset - offset_target) < 1e-9:  # reached the side: steer back slowly
-            offset_target, rate = 0.0, 0.04
-        x, y = np.interp(s, arc, path[:, 0]), np.interp(s, arc, path[:, 1])
-        ahead = min(s + 0.05, arc[-1])
-        dx, dy = np.interp(ahead, arc, path[:, 0]) - x, np.interp(ahead, arc, path[:, 1]) - y
-        direction = np.arctan2(dy, dx) if np.hypot(dx, dy) > 1e-9 else 0.0
-        point = np.array([x - np.sin(direction) * offset, y + np.cos(direction) * offset])
-        if not free.is_free(point):
-            offset, offset_target, rate = 0.0, 0.0, 0.03
-            point = np.array([x, y])
-        points.append(point)
+        samples.append(s)
         s += speed / FRAME_RATE_HZ
-    points = np.array(points)
-    return np.column_stack([points, _motion_heading(points, 0.3) + rng.normal(0.0, 0.03, len(points))])
+    index = np.asarray(samples) / step
+    lo = np.floor(index).astype(int)
+    hi = np.minimum(lo + 1, len(points) - 1)
+    w = (index - lo)[:, None]
+    driven = points[lo] * (1 - w) + points[hi] * w
+    outside = ~free.is_free(driven)  # a chord between two free samples can graze an obstacle cell
+    driven[outside] = points[lo[outside]]
+    motion = np.gradient(points, axis=0)
+    heading = np.unwrap(np.arctan2(motion[:, 1], motion[:, 0]))
+    heading = heading[lo] * (1 - w[:, 0]) + heading[hi] * w[:, 0]
+    poses = _turns_in_place(np.column_stack([driven, heading]), np.radians(_TURN_IN_PLACE_DEG_PER_FRAME))
+    poses[:, 2] += rng.normal(0.0, 0.01, len(poses))
+    return poses
 
 
-def _motion_heading(points: np.ndarray, lookahead_m: float) -> np.ndarray:
-    """(T,) heading (rad) from each point towards the first later point ``lookahead_m`` away (the last
-    heading is kept at the end of the drive)."""
-    heading = np.zeros(len(points))
-    for i in range(len(points)):
-        far = np.nonzero(np.linalg.norm(points[i + 1:] - points[i], axis=1) >= lookahead_m)[0]
-        if len(far):
-            d = points[i + 1 + far[0]] - points[i]
-            heading[i] = np.arctan2(d[1], d[0])
-        else:
-            heading[i] = heading[i - 1] if i else 0.0
-    return heading
+def _turns_in_place(poses: np.ndarray, max_turn: float) -> np.ndarray:
+    """Where the heading jumps by more than ``max_turn`` (rad) between frames (the route reverses at a
+    dead end), insert frames that rotate on the spot in steps of at most ``max_turn``."""
+    out = [poses[:1]]
+    for prev, cur in zip(poses[:-1], poses[1:]):
+        turn = np.angle(np.exp(1j * (cur[2] - prev[2])))
+        steps = int(np.ceil(abs(turn) / max_turn))
+        if steps > 1:
+            fractions = np.arange(1, steps) / steps
+            out.append(np.column_stack([np.full((steps - 1, 2), prev[:2]), prev[2] + turn * fractions]))
+        out.append(cur[None])
+    return np.concatenate(out)
+
+
+def _offset_profile(n: int, step: float, rng: np.random.Generator) -> np.ndarray:
+    """(n,) lateral offset (m, left positive) every ``step`` metres of arc: wander and recoveries."""
+    offset = np.zeros(n)
+    current, target, slope, returning = 0.0, 0.0, _WANDER_SLOPE, False
+    next_wander = rng.uniform(2.0, 6.0) * _MEAN_SPEED
+    next_recovery = rng.uniform(*_RECOVERY_EVERY_S) * _MEAN_SPEED
+    for k in range(n):
+        s = k * step
+        if s >= next_recovery:
+            target = rng.choice([-1.0, 1.0]) * rng.uniform(*_RECOVERY_OFFSET_M)
+            slope, returning = _VEER_SLOPE, True
+            next_recovery = s + rng.uniform(*_RECOVERY_EVERY_S) * _MEAN_SPEED
+        elif s >= next_wander and not returning:
+            target, slope = rng.uniform(-_MAX_OFFSET_M, _MAX_OFFSET_M), _WANDER_SLOPE
+            next_wander = s + rng.uniform(2.0, 6.0) * _MEAN_SPEED
+        current += np.clip(target - current, -slope * step, slope * step)
+        if returning and abs(current - target) < 1e-9:  # reached the side (or back): next phase
+            if target != 0.0:
+                target, slope = 0.0, _RETURN_SLOPE
+            else:
+                returning, slope = False, _WANDER_SLOPE
+        offset[k] = current
+    return offset
+
+
+def _smoothed(values: np.ndarray, sigma_samples: float) -> np.ndarray:
+    """Gaussian smoothing along the first axis, edges held (no shrinking of the ends)."""
+    return ndimage.gaussian_filter1d(values, sigma_samples, axis=0, mode="nearest")
 
 
 def export_dataset(out_dir: Path, num_scenes: int, *, trajectories_per_scene: int = 2, seed: int = 0,
