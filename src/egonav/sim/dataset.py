@@ -42,7 +42,8 @@ IMAGE_SIZE = (160, 120)
 _MAX_OFFSET_M = 0.3
 _RECOVERY_OFFSET_M = (0.35, 0.7)
 _RECOVERY_EVERY_S = (8.0, 20.0)
-_MEAN_SPEED = 0.4  # m/s, converts the manoeuvres' time intervals to arc length
+_SPEED_RANGE_MPS = (0.2, 0.6)
+_MEAN_SPEED = sum(_SPEED_RANGE_MPS) / 2  # m/s, converts the manoeuvres' time intervals to arc length
 _WANDER_SLOPE, _VEER_SLOPE, _RETURN_SLOPE = 0.15, 0.6, 0.25  # offset change per metre travelled
 _DRIVE_STEP_M = 0.02
 _TURN_IN_PLACE_DEG_PER_FRAME = 15.0  # 60°/s at 4 Hz
@@ -79,12 +80,12 @@ def drive(path: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> np.nda
         fraction[free.is_free(centre + normal * (offset * f)[:, None])] = f
     points = centre + normal * (_smoothed(offset * fraction, _OFFSET_SMOOTHING_M / step))[:, None]
     points[~free.is_free(points)] = centre[~free.is_free(points)]
-    samples, s, speed, next_change = [], 0.0, rng.uniform(0.2, 0.6), 0.0
+    samples, s, speed, next_change = [], 0.0, rng.uniform(*_SPEED_RANGE_MPS), 0.0
     arc_end = (len(points) - 1) * step
     while s <= arc_end:
         t = len(samples) / FRAME_RATE_HZ
         if t >= next_change:
-            speed, next_change = rng.uniform(0.2, 0.6), t + rng.uniform(2.0, 6.0)
+            speed, next_change = rng.uniform(*_SPEED_RANGE_MPS), t + rng.uniform(2.0, 6.0)
         samples.append(s)
         s += speed / FRAME_RATE_HZ
     index = np.asarray(samples) / step
