@@ -1,6 +1,7 @@
 import pickle
 
 import numpy as np
+import pytest
 import yaml
 from click.testing import CliRunner
 from PIL import Image
@@ -68,6 +69,18 @@ def test_held_out_scenes_are_disjoint_from_training(tmp_path):
 
     folders = export_dataset(tmp_path, 1, trajectories_per_scene=1, held_out=True)
     assert folders[0].name == f"playroom{HELDOUT_SEED_BASE}_0"
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_drives_never_jump(seed):
+    _, poses, _ = _scene_drive(seed)
+    steps = np.diff(poses[:, :2], axis=0)
+    heading = poses[:-1, 2]
+    forward = steps[:, 0] * np.cos(heading) + steps[:, 1] * np.sin(heading)
+    lateral = -steps[:, 0] * np.sin(heading) + steps[:, 1] * np.cos(heading)
+    assert np.abs(forward).max() < 0.6 / 4 + 0.05  # top speed at 4 Hz, plus the offset's own motion
+    assert forward.min() > -0.02  # never backwards
+    assert np.abs(lateral).max() < 0.05  # a diff-drive robot does not slide sideways
 
 
 def test_drive_heading_changes_smoothly():

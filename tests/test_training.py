@@ -107,6 +107,7 @@ def test_gnm_sim_export_round_trips_in_float16(dataset_dir, tmp_path):
     model, meta = load_gnm_sim(weights)
     spacing = torch.load(ckpt, weights_only=True)["metric_waypoint_spacing"]
     assert float(meta["metric_waypoint_spacing"]) == pytest.approx(spacing) and meta["epochs"] == "1"
+    assert meta["lateral_weight"] == "1.0"
     reference = load_gnm(ckpt)
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 255, (120, 160, 3), dtype=np.uint8) for _ in range(7)]

@@ -48,6 +48,8 @@ _WANDER_SLOPE, _VEER_SLOPE, _RETURN_SLOPE = 0.15, 0.6, 0.25  # offset change per
 _DRIVE_STEP_M = 0.02
 _TURN_IN_PLACE_DEG_PER_FRAME = 15.0  # 60°/s at 4 Hz
 _PATH_SMOOTHING_M, _OFFSET_SMOOTHING_M = 0.6, 0.15
+_RAMP_HOLD_M = 1.2
+_MAX_OFFSET_CURVATURE = 1.0  # rad/m: in tighter turns (and reversals) the robot keeps to the path
 
 
 def drive(path: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> np.ndarray:
@@ -62,23 +64,29 @@ def drive(path: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> np.nda
       a slow return to the centre line at 0.25 m per metre, so that most frames of a manoeuvre show a robot
       off the route turning back onto it.
 
-    The offset profile is smoothed too (σ = 0.15 m); offsets that would leave free space are cut to the
-    largest free fraction. The speed changes every 2–6 s (0.2–0.6 m/s). The heading is the direction of
+    The offset profile is smoothed too (σ = 0.15 m); where an offset (or the smoothed path) would leave
+    free space it fades out smoothly over about a metre, so the drive never jumps; so it does around turns
+tighter than 1 m radius and where the route reverses (an offset curve would fold there). The speed changes every 2–6 s (0.2–0.6 m/s). The heading is the direction of
     the robot's own motion (a diff-drive robot does not slide sideways) plus 0.6° of camera jitter; where
     the route reverses (a dead end of the tour) the robot turns on the spot at 60°/s.
     """
     step = _DRIVE_STEP_M
     route = resample_path(path, step)
     centre = _smoothed(route, _PATH_SMOOTHING_M / step)
-    centre[~free.is_free(centre)] = route[~free.is_free(centre)]  # where smoothing cut a corner too tight
+    back = _ramp(~free.is_free(centre), step)  # where smoothing cut a corner too tight: back to the route
+    centre = centre * (1 - back[:, None]) + route * back[:, None]
     tangent = np.gradient(centre, axis=0)
     tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-9)
     normal = np.column_stack([-tangent[:, 1], tangent[:, 0]])
     offset = _smoothed(_offset_profile(len(centre), step, rng), _OFFSET_SMOOTHING_M / step)
-    fraction = np.zeros(len(centre))
-    for f in (0.25, 0.5, 0.75, 1.0):  # the largest tried fraction of the offset that keeps the robot free
-        fraction[free.is_free(centre + normal * (offset * f)[:, None])] = f
-    points = centre + normal * (_smoothed(offset * fraction, _OFFSET_SMOOTHING_M / step))[:, None]
+    curvature = np.gradient(np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))) / step  # rad/m
+    offset = offset * (1 - _ramp(np.abs(curvature) > _MAX_OFFSET_CURVATURE, step))  # an offset curve folds there
+    for _ in range(8):  # fade the offset out around places where it would leave free space
+        points = centre + normal * offset[:, None]
+        blocked = ~free.is_free(points)
+        if not blocked.any():
+            break
+        offset = offset * (1 - _ramp(blocked, step))
     points[~free.is_free(points)] = centre[~free.is_free(points)]
     samples, s, speed, next_change = [], 0.0, rng.uniform(*_SPEED_RANGE_MPS), 0.0
     arc_end = (len(points) - 1) * step
@@ -140,6 +148,16 @@ def _offset_profile(n: int, step: float, rng: np.random.Generator) -> np.ndarray
                 returning, slope = False, _WANDER_SLOPE
         offset[k] = current
     return offset
+
+
+def _ramp(mask: np.ndarray, step: float) -> np.ndarray:
+    """(n,) weights in [0, 1]: 1 within ``_RAMP_HOLD_M`` of the True samples, falling smoothly to 0 over
+    about as far again (so a correction applied with it never makes the drive jump)."""
+    if not mask.any():
+        return np.zeros(len(mask))
+    sigma = _RAMP_HOLD_M / 4 / step
+    held = ndimage.maximum_filter1d(mask.astype(float), size=2 * int(round(4 * sigma)) + 1, mode="nearest")
+    return np.maximum(_smoothed(held, sigma), mask)
 
 
 def _smoothed(values: np.ndarray, sigma_samples: float) -> np.ndarray:
