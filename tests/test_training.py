@@ -65,20 +65,6 @@ def test_loss_hand_value():
     assert float(loss) == pytest.approx(0.5 * 1e-2 * 4.0 + 0.5 * 1.0 / 1.01, rel=1e-6)
 
 
-def test_lateral_weight_scales_only_the_steering_terms():
-    dist = torch.tensor([[1.0]])
-    lateral_error = torch.zeros(1, 5, 4)
-    lateral_error[..., 1] = 1.0  # every waypoint 1 unit off sideways, nothing else wrong
-    official = gnm_loss(dist, lateral_error, dist, torch.zeros(1, 5, 4), torch.tensor([1.0]))
-    weighted = gnm_loss(dist, lateral_error, dist, torch.zeros(1, 5, 4), torch.tensor([1.0]), lateral_weight=10.0)
-    assert float(official) == pytest.approx(0.5 * 0.25 / 1.01, rel=1e-6)  # 5 of 20 terms are 1
-    assert float(weighted) == pytest.approx(0.5 * 0.25 * (10 / 5.5) / 1.01, rel=1e-6)
-    forward_error = torch.zeros(1, 5, 4)
-    forward_error[..., 0] = 1.0
-    assert float(gnm_loss(dist, forward_error, dist, torch.zeros(1, 5, 4), torch.tensor([1.0]), lateral_weight=10.0)) \
-        == pytest.approx(0.5 * 0.25 * (1 / 5.5) / 1.01, rel=1e-6)
-
-
 def test_train_resumes_and_the_checkpoint_loads(dataset_dir, tmp_path):
     out = tmp_path / "gnm.pt"
     runner = CliRunner()
@@ -107,7 +93,6 @@ def test_gnm_sim_export_round_trips_in_float16(dataset_dir, tmp_path):
     model, meta = load_gnm_sim(weights)
     spacing = torch.load(ckpt, weights_only=True)["metric_waypoint_spacing"]
     assert float(meta["metric_waypoint_spacing"]) == pytest.approx(spacing) and meta["epochs"] == "1"
-    assert meta["lateral_weight"] == "1.0"
     reference = load_gnm(ckpt)
     rng = np.random.default_rng(0)
     frames = [rng.integers(0, 255, (120, 160, 3), dtype=np.uint8) for _ in range(7)]

@@ -258,14 +258,11 @@ def train_group() -> None:
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:0, …")
 @click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=7e-4, show_default=True,
               help="Adam learning rate (the official 7e-4); also applied when resuming, for a step decay.")
-@click.option("--lateral-weight", type=click.FloatRange(min=0.0, min_open=True), default=1.0, show_default=True,
-              help="Weight of the lateral and yaw-sine action terms (1 = the official loss; gnm-sim used 10).")
-def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float,
-                      lateral_weight: float) -> None:
-    """Train GNM with the official losses (optionally lateral-weighted) and goal sampling."""
+def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float) -> None:
+    """Train GNM with the official losses and goal sampling."""
     from egonav.prediction.training import TrainConfig, train_gnm
 
-    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr, lateral_weight=lateral_weight)
+    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr)
     try:
         train_gnm(data_dir, out_file, config, log=click.echo)
     except ValueError as err:

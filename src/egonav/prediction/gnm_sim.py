@@ -23,7 +23,7 @@ SHIPPED_WEIGHTS = Path(str(resources.files("egonav.prediction") / "weights" / "g
 
 def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
     """Convert a training checkpoint (``egonav train gnm``) into float16 safetensors with ``info`` (and the
-    checkpoint's waypoint spacing, epoch count and action-loss lateral weight) in the metadata; atomic."""
+    checkpoint's waypoint spacing and epoch count) in the metadata; atomic."""
     import torch
     from safetensors.torch import save_file
 
@@ -34,7 +34,7 @@ def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
         raise CheckpointError(f"{checkpoint}: not a checkpoint written by `egonav train gnm`")
     tensors = {k: (v.half() if v.is_floating_point() else v).contiguous() for k, v in state["model"].items()}
     meta = {"metric_waypoint_spacing": str(state["metric_waypoint_spacing"]), "epochs": str(int(state["epoch"]) + 1),
-            "lateral_weight": str(float(state.get("lateral_weight", 1.0))), "info": json.dumps(info, sort_keys=True)}
+            "info": json.dumps(info, sort_keys=True)}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.tmp")

@@ -10,13 +10,6 @@ Samples follow the official recipe (``vint_train`` data and loss, as described i
 * action mask: 2 < d < 10 and not a negative;
 * loss = α·1e-2·MSE(distance) + (1 − α)·masked MSE(actions), α = 0.5; Adam, lr 7e-4, betas (0.9, 0.98).
 
-Lateral weighting (``lateral_weight``, a deviation, off by default). With weight k the action MSE weights
-the components (x, y, cos, sin) by (1, k, 1, k) / mean(1, k, 1, k), so k = 1 is the official loss and the
-loss scale is kept. Steering (y and the yaw sine) is a small part of the official action loss (about
-a fifth of the label variance on our drives); with the official loss the network learned the distance
-and the range but not to steer (docs/prediction.md has the measurements), so the shipped model was
-trained with k = 10.
-
 Images are centre-cropped to 4:3, resized bicubic to 85×64 and ImageNet-normalised (the same functions as
 deployment); the resized frames are decoded once and kept in memory (85×64×3 bytes per frame).
 
@@ -66,7 +59,6 @@ class TrainConfig:
     len_traj_pred: int = 5
     seed: int = 0
     device: str = "cpu"
-    lateral_weight: float = 1.0
 
 
 class TrajectoryDataset(torch.utils.data.Dataset):
@@ -143,12 +135,10 @@ def _read_resized(path: Path) -> np.ndarray:
         return resize_frame(np.asarray(img.convert("RGB")))
 
 
-def gnm_loss(dist_pred, action_pred, dist, action, mask, lateral_weight: float = 1.0) -> torch.Tensor:
-    """α·1e-2·MSE(distance) + (1 − α)·masked MSE(actions) (masked mean / (mean mask + 1e-2)); the action
-    components (x, y, cos, sin) weighted by (1, k, 1, k) / mean(1, k, 1, k) for ``lateral_weight`` k."""
+def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
+    """α·1e-2·MSE(distance) + (1 − α)·masked MSE(actions) (masked mean / (mean mask + 1e-2))."""
     dist_loss = F.mse_loss(dist_pred, dist)
-    weights = action_pred.new_tensor([1.0, lateral_weight, 1.0, lateral_weight][:action_pred.shape[-1]])
-    per_sample = ((action_pred - action) ** 2 * (weights / weights.mean())).mean(dim=(1, 2))
+    per_sample = ((action_pred - action) ** 2).mean(dim=(1, 2))
     action_loss = (per_sample * mask).mean() / (mask.mean() + 1e-2)
     return ALPHA * 1e-2 * dist_loss + (1 - ALPHA) * action_loss
 
@@ -197,7 +187,7 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
             obs, goal = obs.to(config.device), goal.to(config.device)
             dist_pred, action_pred = model(obs, goal)
             loss = gnm_loss(dist_pred, action_pred, dist.to(config.device), action.to(config.device),
-                            mask.to(config.device), config.lateral_weight)
+                            mask.to(config.device))
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
@@ -205,7 +195,7 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
         recalibrate_batch_norm(model, loader, BN_CALIBRATION_BATCHES, config.device)
         tmp = out.with_name(f".{out.name}.tmp")
         torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
-                    "metric_waypoint_spacing": dataset.spacing, "lateral_weight": config.lateral_weight}, tmp)
+                    "metric_waypoint_spacing": dataset.spacing}, tmp)
         tmp.replace(out)
         log(f"epoch {epoch}: mean loss {np.mean(losses):.4f} over {len(losses)} batches in "
             f"{time.perf_counter() - began:.0f} s; saved {out}")
