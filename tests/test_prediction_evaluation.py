@@ -13,6 +13,7 @@ from PIL import Image  # noqa: E402
 from egonav.prediction.evaluation import (  # noqa: E402
     evaluate_predictors,
     evaluation_samples,
+    ground_truth,
     map_poses_true_poses,
     straight_ahead,
 )
@@ -82,3 +83,22 @@ def test_direction_error_ignores_samples_without_motion(tmp_path):
     assert any(s.frame > n_move for s in samples)
     (row,) = evaluate_predictors(data, {"rotated": rotated}, samples)
     assert row.direction_error_deg == pytest.approx(30.0)
+
+
+def test_lateral_spread_is_the_standard_deviation_of_the_predicted_y(straight_drive):
+    samples = evaluation_samples(straight_drive, seed=5)
+
+    def zigzag(batch):
+        ahead = np.column_stack([0.1 * np.arange(1, 6), np.zeros(5)])
+        out = np.repeat(ahead[None], len(batch), axis=0)
+        out[:, :, 1] = np.where(np.arange(len(batch)) % 2, 0.1, -0.1)[:, None]
+        return None, out
+
+    rows = evaluate_predictors(straight_drive, {"zigzag": zigzag, "truth": ground_truth(straight_drive),
+                                                "straight": straight_ahead(0.1)}, samples)
+    acting = [s for s in samples if 2 < s.distance < 10]
+    zig = np.where(np.arange(len(samples)) % 2, 0.1, -0.1)[[2 < s.distance < 10 for s in samples]]
+    assert len(acting) == len(zig)
+    assert rows[0].lateral_spread_m == pytest.approx(zig.std())
+    assert rows[1].lateral_spread_m == pytest.approx(0.0, abs=1e-9) and rows[1].waypoint_error_m == pytest.approx(0.0, abs=1e-9)
+    assert rows[2].lateral_spread_m == 0.0

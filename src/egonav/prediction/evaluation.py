@@ -7,10 +7,11 @@ sample is the drive itself: the robot's next positions in its own frame (x forwa
 Metrics (waypoint index 2, the one the agent uses, on samples with 2 < d < 10, where GNM is trained to
 act): the error |ŵ − w| in metres; the direction error |∠ŵ − ∠w| in degrees, over the samples where the
 robot moves (|w| ≥ 0.1 m: on-the-spot turns have no direction) and over the turning ones among them
-(|∠w| > 15°); the distance head's mean absolute error (frames) and the fraction
+(|∠w| > 15°); the spread (standard deviation) of the lateral coordinate ŷ beside that of the true y,
+which shows at a glance whether a predictor steers at all; the distance head's mean absolute error (frames) and the fraction
 within ±2 frames of d, over all samples.
 
-Predictors compared: a GNM (the shipped ``gnm-sim`` or any checkpoint); *straight ahead* (waypoints on
+Predictors compared (with the ground truth itself as the last row): a GNM (the shipped ``gnm-sim`` or any checkpoint); *straight ahead* (waypoints on
 the x axis at the training data's mean step; distance = the mean of d, 10.5); *map poses* (the weight-free
 default) given the true poses: ŵ points at the goal frame's recorded position, scaled to the true
 waypoint's range (which favours it: it has no notion of range) and has no distance head.
@@ -26,7 +27,8 @@ import numpy as np
 
 from egonav.prediction.training import MAX_ACTION_DIST, MAX_DIST, MIN_ACTION_DIST, TrajectoryDataset
 
-__all__ = ["EvaluationRow", "Sample", "evaluate_predictors", "evaluation_samples", "format_table", "run_evaluation"]
+__all__ = ["EvaluationRow", "Sample", "evaluate_predictors", "evaluation_samples", "format_table", "ground_truth",
+           "run_evaluation"]
 
 WAYPOINT_INDEX = 2
 TURN_DEG = 15.0
@@ -54,6 +56,7 @@ class EvaluationRow:
     direction_error_deg: float
     n_turning: int
     turning_direction_error_deg: float
+    lateral_spread_m: float
     distance_mae: float | None
     distance_within_2: float | None
 
@@ -94,7 +97,7 @@ def evaluate_predictors(data: TrajectoryDataset, predictors: dict[str, BatchPred
         gap = _angle_gap_deg(_angle_deg(p), _angle_deg(w))
         rows.append(EvaluationRow(
             name, int(acting.sum()), float(err.mean()), float(np.median(err)), float(gap[moving].mean()),
-            int(turning.sum()), float(gap[turning].mean()) if turning.any() else float("nan"),
+            int(turning.sum()), float(gap[turning].mean()) if turning.any() else float("nan"), float(p[:, 1].std()),
             None if dist is None else float(np.abs(dist - d).mean()),
             None if dist is None else float((np.abs(dist - d) <= 2).mean())))
     return rows
@@ -104,6 +107,13 @@ def straight_ahead(step_m: float) -> BatchPredictor:
     def predict(samples: list[Sample]):
         ahead = np.column_stack([np.arange(1, 6) * step_m, np.zeros(5)])
         return np.full(len(samples), (1 + MAX_DIST) / 2.0), np.repeat(ahead[None], len(samples), axis=0)
+    return predict
+
+
+def ground_truth(data: TrajectoryDataset) -> BatchPredictor:
+    """The drive's own future positions: zero error; its row shows the true lateral spread."""
+    def predict(samples: list[Sample]):
+        return None, np.stack([data.labels(s.trajectory, s.frame)[:, :2] for s in samples]) * data.spacing
     return predict
 
 
@@ -145,22 +155,24 @@ def gnm_batch_predictor(model, metres_per_unit: float, data: TrajectoryDataset, 
 
 def run_evaluation(data_dir: Path, model, model_name: str, metres_per_unit: float, step_m: float,
                    seed: int = 0) -> list[EvaluationRow]:
-    """The standard comparison: the GNM, straight ahead, map poses with true poses."""
+    """The standard comparison: the GNM, straight ahead, map poses with true poses, the ground truth."""
     data = TrajectoryDataset(data_dir, seed=seed)
     samples = evaluation_samples(data, seed)
     predictors = {model_name: gnm_batch_predictor(model, metres_per_unit, data),
                   "straight ahead": straight_ahead(step_m),
-                  "map poses (true poses, range given)": map_poses_true_poses(data)}
+                  "map poses (true poses, range given)": map_poses_true_poses(data),
+                  "ground truth": ground_truth(data)}
     return evaluate_predictors(data, predictors, samples)
 
 
 def format_table(rows: list[EvaluationRow]) -> str:
     lines = ["| predictor | waypoint error m (mean / median) | direction error ° | turning: direction error ° | "
-             "distance MAE (frames) | distance within ±2 |", "|---|---|---|---|---|---|"]
+             "lateral spread m | distance MAE (frames) | distance within ±2 |",
+             "|---|---|---|---|---|---|---|"]
     for r in rows:
         dist = "—" if r.distance_mae is None else f"{r.distance_mae:.2f}"
         within = "—" if r.distance_within_2 is None else f"{100 * r.distance_within_2:.0f} %"
         lines.append(f"| {r.name} | {r.waypoint_error_m:.3f} / {r.waypoint_error_median_m:.3f} (n={r.n_action}) | "
                      f"{r.direction_error_deg:.1f} | {r.turning_direction_error_deg:.1f} (n={r.n_turning}) | "
-                     f"{dist} | {within} |")
+                     f"{r.lateral_spread_m:.3f} | {dist} | {within} |")
     return "\n".join(lines)
