@@ -157,3 +157,12 @@ def test_export_gnm_names_a_missing_checkpoint(tmp_path):
     result = CliRunner().invoke(main, ["export", "gnm", "--checkpoint", str(tmp_path / "none.pth"),
                                        "--out", str(tmp_path / "x.onnx")])
     assert result.exit_code == 2 and "no such checkpoint file" in result.output
+
+
+def test_cli_evaluates_the_shipped_model_beside_the_baselines(dataset_dir):
+    result = CliRunner().invoke(main, ["evaluate", "predictors", "--data", str(dataset_dir)])
+    assert result.exit_code == 0, result.output
+    rows = [line for line in result.output.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert [r.split("|")[1].strip() for r in rows] == ["gnm-sim", "straight ahead",
+                                                        "map poses (true poses, range given)", "ground truth"]
+    assert rows[-1].split("|")[2].strip().startswith("0.000 / 0.000")  # the truth has no error
