@@ -229,7 +229,9 @@ def dataset_group() -> None:
 @click.option("--per-scene", type=click.IntRange(min=1), default=2, show_default=True, help="Trajectories per scene.")
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Varies the drives.")
 @click.option("--held-out", is_flag=True, help="Use the held-out evaluation scenes (seeds 5000 on) instead of the training scenes (1000 on).")
-def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int, held_out: bool) -> None:
+@click.option("--swerving", is_flag=True,
+              help="Drive by pure pursuit with frequent swerves that are steered back (far more turning frames).")
+def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int, held_out: bool, swerving: bool) -> None:
     """Drive the simulator and write trajectories in the GNM/ViNT training layout (resumable)."""
     from tqdm import tqdm
 
@@ -237,7 +239,7 @@ def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int, held_o
 
     bar = tqdm(total=scenes * per_scene, unit="trajectory")
     folders = export_dataset(out_dir, scenes, trajectories_per_scene=per_scene, seed=seed,
-                             held_out=held_out,
+                             held_out=held_out, swerving=swerving,
                              progress=lambda message: (bar.update(1), bar.set_postfix_str(message)))
     bar.close()
     click.echo(f"{len(folders)} trajectories in {out_dir} (see {out_dir / 'dataset.yaml'})")

@@ -2,10 +2,12 @@
 
 Each trajectory is a folder ``<scene>_<k>/`` of numbered frames ``0.jpg, 1.jpg, …`` (160×120 RGB, 4 Hz,
 the official training rate) and ``traj_data.pkl``, a pickled dict with ``position`` (T, 2) and ``yaw``
-(T,) float64 world poses (m, rad). A drive follows a scene's tour, smoothed the way a teleoperated robot
-drives it, with realistic variation: the speed changes every few seconds (0.2–0.6 m/s), the robot wanders
-up to 0.3 m off the centre line, every 8–20 s it veers up to 0.7 m off the route and recovers, it turns on
-the spot where the tour reverses, and the lighting is the default or the shifted one.
+(T,) float64 world poses (m, rad). A drive follows a scene's tour the way a teleoperated robot drives
+it, with realistic variation: the speed changes every few seconds (0.2–0.6 m/s), the robot wanders up to
+0.3 m off the centre line, every 8–20 s it veers up to 0.7 m off the route and recovers, it turns on the
+spot where the tour reverses, and the lighting is the default or the shifted one. The ``swerving`` style
+drives a unicycle by pure pursuit that swerves every 1.5–4 s and steers back (far more turning frames).
+No drive ever slides sideways or jumps.
 Scenes use seeds from 1000 on, disjoint from the benchmark's evaluation (0–3) and tuning (100) scenes
 and from the predictor evaluation's held-out scenes (``HELDOUT_SEED_BASE``, 5000 on). ``dataset.yaml``
 records the metric waypoint spacing (mean distance between frames) that the official data configuration
@@ -46,29 +48,34 @@ _SPEED_RANGE_MPS = (0.2, 0.6)
 _MEAN_SPEED = sum(_SPEED_RANGE_MPS) / 2  # m/s, converts the manoeuvres' time intervals to arc length
 _WANDER_SLOPE, _VEER_SLOPE, _RETURN_SLOPE = 0.15, 0.6, 0.25  # offset change per metre travelled
 _DRIVE_STEP_M = 0.02
-_TURN_IN_PLACE_DEG_PER_FRAME = 15.0  # 60°/s at 4 Hz
+_CONTROL_HZ = 20.0
+_LOOKAHEAD = int(round(0.5 / _DRIVE_STEP_M))  # pursuit look-ahead, in reference points (0.5 m)
+_MAX_TURN_RATE = np.radians(60.0)  # rad/s, driving and on the spot (15° per 4 Hz frame)
+_SPOT_TURN_BEARING = np.radians(75.0)
+_SWERVE_EVERY_S, _SWERVE_RATE, _SWERVE_DURATION_S, _SWERVE_CHECK_S = (1.5, 4.0), (0.8, 1.4), (0.6, 1.5), 3.0
 _PATH_SMOOTHING_M, _OFFSET_SMOOTHING_M = 0.6, 0.15
 _RAMP_HOLD_M = 1.2
 _MAX_OFFSET_CURVATURE = 1.0  # rad/m: in tighter turns (and reversals) the robot keeps to the path
 
 
-def drive(path: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> np.ndarray:
+def drive(path: np.ndarray, free: FreeSpace, rng: np.random.Generator, *, swerving: bool = False) -> np.ndarray:
     """(T, 3) poses at 4 Hz along a dense path, driven the way a teleoperated robot moves.
 
-    The grid path is first smoothed (Gaussian, σ = 0.6 m of arc) so that its heading changes gradually
-    instead of in 45° grid steps. Along it the robot keeps a lateral offset that changes with a bounded
-    slope per metre travelled, so the heading never deviates more than about 30° from the route:
+    First a reference curve: the grid path smoothed (Gaussian, σ = 0.6 m of arc) so that its heading
+    changes gradually instead of in 45° grid steps, plus a lateral offset that changes with a bounded slope
+    per metre travelled:
 
     * wander: every 2–6 s a new offset target up to 0.3 m either side, approached at 0.15 m per metre;
     * recovery manoeuvres: every 8–20 s a veer to 0.35–0.7 m beside the route at 0.6 m per metre, then
-      a slow return to the centre line at 0.25 m per metre, so that most frames of a manoeuvre show a robot
-      off the route turning back onto it.
+      a slow return to the centre line at 0.25 m per metre.
 
     The offset profile is smoothed too (σ = 0.15 m); where an offset (or the smoothed path) would leave
-    free space it fades out smoothly over about a metre, so the drive never jumps; so it does around turns
-tighter than 1 m radius and where the route reverses (an offset curve would fold there). The speed changes every 2–6 s (0.2–0.6 m/s). The heading is the direction of
-    the robot's own motion (a diff-drive robot does not slide sideways) plus 0.6° of camera jitter; where
-    the route reverses (a dead end of the tour) the robot turns on the spot at 60°/s.
+    free space it fades out smoothly over about a metre, and so it does around turns tighter than 1 m
+    radius and where the route reverses (an offset curve would fold there). By default the robot rides
+    along the reference (``_follow``: speed changes, heading along it, turns on the spot where it
+    reverses); with ``swerving`` a unicycle drives it by pure pursuit with frequent swerves that it
+    corrects (``_pursue``), which gives far more steering. Either way the heading is that of the robot's
+    own motion; 0.6° of camera jitter is added to it.
     """
     step = _DRIVE_STEP_M
     route = resample_path(path, step)
@@ -88,8 +95,17 @@ tighter than 1 m radius and where the route reverses (an offset curve would fold
             break
         offset = offset * (1 - _ramp(blocked, step))
     points[~free.is_free(points)] = centre[~free.is_free(points)]
+    poses = _pursue(points, free, rng) if swerving else _follow(points, free, rng)
+    poses[:, 2] += rng.normal(0.0, 0.01, len(poses))
+    return poses
+
+
+def _follow(reference: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> np.ndarray:
+    """(T, 3) poses at 4 Hz that ride exactly along ``reference`` (points every ``_DRIVE_STEP_M``) at the
+    scheduled speed, heading along it, turning on the spot at 60°/s where the route reverses."""
+    step = _DRIVE_STEP_M
     samples, s, speed, next_change = [], 0.0, rng.uniform(*_SPEED_RANGE_MPS), 0.0
-    arc_end = (len(points) - 1) * step
+    arc_end = (len(reference) - 1) * step
     while s <= arc_end:
         t = len(samples) / FRAME_RATE_HZ
         if t >= next_change:
@@ -98,17 +114,15 @@ tighter than 1 m radius and where the route reverses (an offset curve would fold
         s += speed / FRAME_RATE_HZ
     index = np.asarray(samples) / step
     lo = np.floor(index).astype(int)
-    hi = np.minimum(lo + 1, len(points) - 1)
+    hi = np.minimum(lo + 1, len(reference) - 1)
     w = (index - lo)[:, None]
-    driven = points[lo] * (1 - w) + points[hi] * w
+    driven = reference[lo] * (1 - w) + reference[hi] * w
     outside = ~free.is_free(driven)  # a chord between two free samples can graze an obstacle cell
-    driven[outside] = points[lo[outside]]
-    motion = np.gradient(points, axis=0)
+    driven[outside] = reference[lo[outside]]
+    motion = np.gradient(reference, axis=0)
     heading = np.unwrap(np.arctan2(motion[:, 1], motion[:, 0]))
     heading = heading[lo] * (1 - w[:, 0]) + heading[hi] * w[:, 0]
-    poses = _turns_in_place(np.column_stack([driven, heading]), np.radians(_TURN_IN_PLACE_DEG_PER_FRAME))
-    poses[:, 2] += rng.normal(0.0, 0.01, len(poses))
-    return poses
+    return _turns_in_place(np.column_stack([driven, heading]), _MAX_TURN_RATE / FRAME_RATE_HZ)
 
 
 def _turns_in_place(poses: np.ndarray, max_turn: float) -> np.ndarray:
@@ -123,6 +137,100 @@ def _turns_in_place(poses: np.ndarray, max_turn: float) -> np.ndarray:
             out.append(np.column_stack([np.full((steps - 1, 2), prev[:2]), prev[2] + turn * fractions]))
         out.append(cur[None])
     return np.concatenate(out)
+
+
+def _pursue(reference: np.ndarray, free: FreeSpace, rng: np.random.Generator) -> np.ndarray:
+    """(T, 3) poses at 4 Hz of a unicycle that follows ``reference`` (points every ``_DRIVE_STEP_M``).
+
+    Pure pursuit at 20 Hz towards the reference point 0.5 m ahead of the nearest one, at the scheduled
+    speed times the cosine of the bearing to it, turning at most 60°/s; where that bearing exceeds 75° (the
+    route reverses) the robot turns on the spot. Every 1.5–4 s the driver swerves: an extra turn rate of
+    0.8–1.4 rad/s for 0.6–1.5 s, which the pursuit then corrects, so the robot often faces away from its
+    route and steers back onto it; a swerve starts only if a 3 s rollout of it never comes near an obstacle.
+    """
+    per_frame = int(round(_CONTROL_HZ / FRAME_RATE_HZ))
+    first = reference[min(_LOOKAHEAD, len(reference) - 1)] - reference[0]
+    state = np.array([*reference[0], np.arctan2(first[1], first[0])])
+    near, frames = 0, []
+    speed, next_change = rng.uniform(*_SPEED_RANGE_MPS), _steps(rng.uniform(2.0, 6.0))
+    swerve, swerve_end, next_swerve = 0.0, 0, _steps(rng.uniform(*_SWERVE_EVERY_S))
+    max_steps = _steps(len(reference) * _DRIVE_STEP_M / _SPEED_RANGE_MPS[0] + 120.0)
+    for step in range(max_steps):
+        if near >= len(reference) - 1:
+            break
+        if step % per_frame == 0:
+            frames.append(state)
+        if step >= next_change:
+            speed, next_change = rng.uniform(*_SPEED_RANGE_MPS), step + _steps(rng.uniform(2.0, 6.0))
+        if step >= next_swerve:
+            rate = rng.choice([-1.0, 1.0]) * rng.uniform(*_SWERVE_RATE)
+            duration = _steps(rng.uniform(*_SWERVE_DURATION_S))
+            if _swerve_is_safe(state, near, speed, rate, duration, reference, free):
+                swerve, swerve_end = rate, step + duration
+                next_change = max(next_change, step + _steps(_SWERVE_CHECK_S))  # keep the rollout's speed
+            next_swerve = step + _steps(rng.uniform(*_SWERVE_EVERY_S))
+        state, near, _ = _pursuit_step(state, near, speed, swerve if step < swerve_end else 0.0, reference, free)
+    frames.append(state)
+    return np.array(frames)
+
+
+def _steps(seconds: float) -> int:
+    """Control steps (20 Hz) in ``seconds``."""
+    return int(round(seconds * _CONTROL_HZ))
+
+
+def _pursuit_step(state: np.ndarray, near: int, speed: float, extra_turn: float, reference: np.ndarray,
+                  free: FreeSpace) -> tuple[np.ndarray, int, bool]:
+    """One 20 Hz step of the pursuit: the next (x, y, yaw), the nearest reference index, and whether the
+    step towards the 0.5 m look-ahead point would have left free space. Then the closer look-ahead points
+    (0.25, 0.125 m) are tried, and if those are blocked too the robot turns to and creeps onto the route."""
+    ahead = reference[near:near + 2 * _LOOKAHEAD]
+    near += int(np.argmin(np.linalg.norm(ahead - state[:2], axis=1)))
+    dt = 1.0 / _CONTROL_HZ
+    for lookahead in (_LOOKAHEAD, _LOOKAHEAD // 2, _LOOKAHEAD // 4):
+        bearing = _bearing(state, reference[min(near + lookahead, len(reference) - 1)])
+        if abs(bearing) > _SPOT_TURN_BEARING:
+            if lookahead == _LOOKAHEAD:
+                return _turned(state, bearing), near, False
+            break
+        v = speed * np.cos(bearing)
+        w = np.clip(2.0 * v * np.sin(bearing) / (lookahead * _DRIVE_STEP_M) + extra_turn, -_MAX_TURN_RATE,
+                    _MAX_TURN_RATE)
+        mid = state[2] + w * dt / 2
+        moved = np.array([state[0] + v * dt * np.cos(mid), state[1] + v * dt * np.sin(mid), state[2] + w * dt])
+        if free.is_free(moved[:2]):
+            return moved, near, lookahead != _LOOKAHEAD
+    goal = reference[min(near + 1, len(reference) - 1)]
+    bearing = _bearing(state, goal)
+    if abs(bearing) > _MAX_TURN_RATE * dt:
+        return _turned(state, bearing), near, True
+    heading = state[2] + bearing
+    reach = min(speed * dt, float(np.linalg.norm(goal - state[:2])))
+    crept = np.array([state[0] + reach * np.cos(heading), state[1] + reach * np.sin(heading), heading])
+    return (crept if free.is_free(crept[:2]) else state), near, True
+
+
+def _bearing(state: np.ndarray, point: np.ndarray) -> float:
+    """Angle (rad, in (−π, π]) of ``point`` seen from the pose ``state`` (x, y, yaw)."""
+    d = point - state[:2]
+    return float(np.angle(np.exp(1j * (np.arctan2(d[1], d[0]) - state[2]))))
+
+
+def _turned(state: np.ndarray, bearing: float) -> np.ndarray:
+    """The pose after one control step of turning on the spot towards ``bearing`` (rad) at the top rate."""
+    turn = np.sign(bearing) * min(_MAX_TURN_RATE / _CONTROL_HZ, abs(bearing))
+    return np.array([state[0], state[1], state[2] + turn])
+
+
+def _swerve_is_safe(state: np.ndarray, near: int, speed: float, rate: float, duration: int,
+                    reference: np.ndarray, free: FreeSpace) -> bool:
+    """Whether a swerve (``rate`` rad/s for ``duration`` control steps) and the pursuit's correction after it
+    run for ``_SWERVE_CHECK_S`` seconds without a step that would leave free space."""
+    for k in range(_steps(_SWERVE_CHECK_S)):
+        state, near, blocked = _pursuit_step(state, near, speed, rate if k < duration else 0.0, reference, free)
+        if blocked:
+            return False
+    return True
 
 
 def _offset_profile(n: int, step: float, rng: np.random.Generator) -> np.ndarray:
@@ -166,15 +274,23 @@ def _smoothed(values: np.ndarray, sigma_samples: float) -> np.ndarray:
 
 
 def export_dataset(out_dir: Path, num_scenes: int, *, trajectories_per_scene: int = 2, seed: int = 0,
-                   held_out: bool = False, progress: Callable[[str], None] | None = None) -> list[Path]:
+                   held_out: bool = False, swerving: bool = False,
+                   progress: Callable[[str], None] | None = None) -> list[Path]:
     """Write ``num_scenes × trajectories_per_scene`` trajectories (families in turn); return their folders.
 
     Scene ``k`` has seed ``DATASET_SEED_BASE + k`` (training) or ``HELDOUT_SEED_BASE + k`` (``held_out``,
-    for evaluation); ``seed`` varies only the drives.
+    for evaluation); ``seed`` varies only the drives; ``swerving`` selects the swerving drives (``drive``),
+    recorded as ``drive_style`` in ``dataset.yaml``. Resuming into a folder of the other style is refused.
     """
     if num_scenes > HELDOUT_SEED_BASE - DATASET_SEED_BASE:
         raise ValueError(f"at most {HELDOUT_SEED_BASE - DATASET_SEED_BASE} training scenes (seeds "
                          f"{DATASET_SEED_BASE}…{HELDOUT_SEED_BASE - 1}); got {num_scenes}")
+    style = "swerving" if swerving else "tour"
+    info_path = out_dir / "dataset.yaml"
+    if info_path.is_file():
+        existing = (yaml.safe_load(info_path.read_text()) or {}).get("drive_style", "tour")
+        if existing != style:
+            raise ValueError(f"{out_dir} holds {existing!r} drives; refusing to add {style!r} drives to it")
     base = HELDOUT_SEED_BASE if held_out else DATASET_SEED_BASE
     out_dir.mkdir(parents=True, exist_ok=True)
     robot = RobotConfig(width_px=IMAGE_SIZE[0], height_px=IMAGE_SIZE[1])
@@ -188,7 +304,7 @@ def export_dataset(out_dir: Path, num_scenes: int, *, trajectories_per_scene: in
         for j in range(trajectories_per_scene):
             folder = out_dir / f"{family}{scene_seed}_{j}"
             rng = np.random.default_rng([seed, k, j])
-            poses = drive(tour_path(scene, free, rng), free, rng)
+            poses = drive(tour_path(scene, free, rng), free, rng, swerving=swerving)
             spacings.append(float(np.linalg.norm(np.diff(poses[:, :2], axis=0), axis=1).mean()))
             if folder.exists():
                 written.append(folder)
@@ -209,6 +325,9 @@ def export_dataset(out_dir: Path, num_scenes: int, *, trajectories_per_scene: in
         if renderer is not None:
             renderer.close()
     info = {"name": "egonav_sim", "metric_waypoint_spacing": round(float(np.mean(spacings)), 4),
-            "frame_rate_hz": FRAME_RATE_HZ, "image_size": list(IMAGE_SIZE), "trajectories": len(written)}
-    (out_dir / "dataset.yaml").write_text(yaml.safe_dump(info, sort_keys=False))
+            "frame_rate_hz": FRAME_RATE_HZ, "image_size": list(IMAGE_SIZE), "trajectories": len(written),
+            "drive_style": style}
+    staging = out_dir / ".dataset.yaml.writing"
+    staging.write_text(yaml.safe_dump(info, sort_keys=False))
+    staging.replace(info_path)
     return written
