@@ -7,9 +7,8 @@ torch = pytest.importorskip("torch")
 
 from egonav.checkpoints import CheckpointError  # noqa: E402
 from egonav.perception.dformerv2 import DFormerV2, load_dformerv2  # noqa: E402
-from tests.conformance import CONFORMANCE, checksum, manifest, recipe_weights  # noqa: E402
+from tests.conformance import CONFORMANCE, manifest, recipe_weights  # noqa: E402
 
-S_NYU_SHA256 = "ce36a59d7cae130ddc296e94bcb59a4d9670b2d19626dd1e8fbfbc47f8d7d262"
 MANIFEST = "dformerv2_state_dict_manifest.json"
 
 
@@ -34,10 +33,28 @@ def golden():
 
 @pytest.fixture(scope="module")
 def small_nyu():
-    model, entries, weights = _recipe_model()
-    assert checksum(entries, weights) == S_NYU_SHA256  # recipe and torch-float32 buffers as the official ones
+    model, _, weights = _recipe_model()
     model.load_state_dict({k: torch.from_numpy(v) for k, v in weights.items()}, strict=True)
     return model.eval()
+
+
+def test_constructed_buffers_match_the_exact_formulas():
+    """The fixture's sha256 of the recipe weights (ce36a59d…) includes the angle/decay buffers as torch
+    float32 computes them, and their last bit depends on the CPU's kernels: with torch 2.13.0 an AMD
+    EPYC (AVX2) machine gets 4117c635…, while earlier test machines matched. So the checksum is not
+    asserted; the buffers are checked against the float64 formulas to a relative 1e-5 (float32 rounding of
+    the linspace and of 1 − 2^−x, amplified by the power and the log: up to 3.8e-6 measured), and the golden
+    outputs (atol 1e-4) are the conformance check."""
+    for key, value in DFormerV2("S", "NYUDepthv2").state_dict().items():
+        if key.endswith(".angle"):
+            half = np.linspace(0.0, 1.0, len(value) // 2)
+            exact = np.repeat(1.0 / 10000.0 ** half, 2)
+        elif key.endswith(".decay"):
+            heads_range = (4, 4, 6, 6)[int(key.split("layers.")[1].split(".")[0])]
+            exact = np.log(1 - 2.0 ** (-2.0 - heads_range * np.arange(len(value)) / len(value)))
+        else:
+            continue
+        np.testing.assert_allclose(value.numpy(), exact, rtol=1e-5, atol=0, err_msg=key)
 
 
 @pytest.mark.parametrize("variant", ["S", "B", "L"])
