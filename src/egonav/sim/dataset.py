@@ -29,6 +29,7 @@ import yaml
 from PIL import Image
 from scipy import ndimage
 
+from egonav.geometry import wrap_angle
 from egonav.sim.collect import resample_path, tour_path
 from egonav.sim.freespace import FreeSpace
 from egonav.sim.layouts import FAMILIES, generate_scene
@@ -146,7 +147,8 @@ def _pursue(reference: np.ndarray, free: FreeSpace, rng: np.random.Generator) ->
     speed times the cosine of the bearing to it, turning at most 60°/s; where that bearing exceeds 75° (the
     route reverses) the robot turns on the spot. Every 1.5–4 s the driver swerves: an extra turn rate of
     0.8–1.4 rad/s for 0.6–1.5 s, which the pursuit then corrects, so the robot often faces away from its
-    route and steers back onto it; a swerve starts only if a 3 s rollout of it never comes near an obstacle.
+    route and steers back onto it; a swerve starts only if a 3 s rollout of it never needs a step that
+    would leave free space.
     """
     per_frame = int(round(_CONTROL_HZ / FRAME_RATE_HZ))
     first = reference[min(_LOOKAHEAD, len(reference) - 1)] - reference[0]
@@ -211,9 +213,9 @@ def _pursuit_step(state: np.ndarray, near: int, speed: float, extra_turn: float,
 
 
 def _bearing(state: np.ndarray, point: np.ndarray) -> float:
-    """Angle (rad, in (−π, π]) of ``point`` seen from the pose ``state`` (x, y, yaw)."""
+    """Angle (rad, in [−π, π)) of ``point`` seen from the pose ``state`` (x, y, yaw)."""
     d = point - state[:2]
-    return float(np.angle(np.exp(1j * (np.arctan2(d[1], d[0]) - state[2]))))
+    return wrap_angle(np.arctan2(d[1], d[0]) - state[2])
 
 
 def _turned(state: np.ndarray, bearing: float) -> np.ndarray:
