@@ -6,8 +6,16 @@ torch = pytest.importorskip("torch")
 from click.testing import CliRunner  # noqa: E402
 
 from egonav.cli import main  # noqa: E402
-from egonav.prediction.gnm import load_gnm  # noqa: E402
-from egonav.prediction.training import MAX_DIST, TrajectoryDataset, gnm_loss  # noqa: E402
+from egonav.prediction.gnm import GNM, load_gnm  # noqa: E402
+from egonav.prediction.training import (  # noqa: E402
+    MAX_DIST,
+    TrainConfig,
+    TrajectoryDataset,
+    expected_distance_label,
+    gnm_loss,
+    init_output_biases,
+    learning_rate,
+)
 
 
 @pytest.fixture(scope="module")
@@ -63,6 +71,35 @@ def test_loss_hand_value():
     action_pred, action = torch.ones(1, 5, 4), torch.zeros(1, 5, 4)
     loss = gnm_loss(dist_pred, action_pred, dist, action, torch.tensor([1.0]))
     assert float(loss) == pytest.approx(0.5 * 1e-2 * 4.0 + 0.5 * 1.0 / 1.01, rel=1e-6)
+
+
+def test_expected_distance_label_hand_value():
+    # 20/21 of the goals uniform in 1..20 (mean 10.5), 1/21 negatives labelled 20
+    assert expected_distance_label() == pytest.approx((20 * 10.5 + 20) / 21)
+
+
+def test_output_biases_start_at_straight_ahead_and_the_mean_distance():
+    model = GNM(5, 5, True, 1024, 1024)
+    init_output_biases(model)
+    torch.nn.init.zeros_(model.dist_predictor[0].weight)
+    torch.nn.init.zeros_(model.action_predictor[0].weight)  # the heads now output their biases alone
+    model.eval()
+    with torch.no_grad():
+        dist, action = model(torch.zeros(2, 18, 64, 85), torch.zeros(2, 3, 64, 85))
+    np.testing.assert_allclose(dist.numpy(), expected_distance_label(), rtol=1e-6)
+    expected = np.array([[k, 0.0, 1.0, 0.0] for k in range(1, 6)])  # x = 1…5 spacings, y = 0, yaw 0
+    np.testing.assert_allclose(action.numpy(), np.broadcast_to(expected, (2, 5, 4)), atol=1e-6)
+
+
+def test_learning_rate_warms_up_linearly_then_stays():
+    config = TrainConfig(lr=1e-3, warmup_steps=4)
+    assert [learning_rate(k, config) for k in range(6)] == pytest.approx([2.5e-4, 5e-4, 7.5e-4, 1e-3, 1e-3, 1e-3])
+    assert learning_rate(0, TrainConfig(lr=1e-3, warmup_steps=0)) == 1e-3
+
+
+def test_cli_warmup_default_is_the_training_default():
+    option = next(p for p in main.commands["train"].commands["gnm"].params if p.name == "warmup_steps")
+    assert option.default == TrainConfig.warmup_steps
 
 
 def test_train_resumes_and_the_checkpoint_loads(dataset_dir, tmp_path):

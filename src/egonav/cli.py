@@ -260,11 +260,14 @@ def train_group() -> None:
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:0, …")
 @click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=7e-4, show_default=True,
               help="Adam learning rate (the official 7e-4); also applied when resuming, for a step decay.")
-def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float) -> None:
+@click.option("--warmup-steps", type=click.IntRange(min=0), default=300, show_default=True,
+              help="Steps of linear learning-rate warm-up at the start (0: the full rate from the first step).")
+def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float,
+                      warmup_steps: int) -> None:
     """Train GNM with the official losses and goal sampling."""
     from egonav.prediction.training import TrainConfig, train_gnm
 
-    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr)
+    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr, warmup_steps=warmup_steps)
     try:
         train_gnm(data_dir, out_file, config, log=click.echo)
     except ValueError as err:

@@ -25,6 +25,16 @@ loss 0.393 in eval mode against 0.318 in train mode. After every epoch the stati
 re-estimated with the epoch's final weights (a cumulative average over ``BN_CALIBRATION_BATCHES``
 training batches, no gradient), which brought the eval-mode loss to 0.316. Checkpoints (our own,
 resumable) hold the state_dict, the optimiser state and the epoch.
+
+Start of training (two more deviations; the architecture, its keys and the loss are unchanged). With the
+official start (default initialisation, the full rate from the first step) the initial outputs are far
+from the labels (loss 2.96 against 0.63 for the label means), and the first large updates switch off
+most ReLUs of the 32-unit fusion layer: measured on the swerving drives, 26 of 32 units respond to a
+batch at step 1, 6 at step 25, 5 from then on, and in a model trained 5 epochs so only 8 of 32 (84 and 82
+of the 1024 encoder units) — it predicts a constant. Therefore (``init_output_biases``) the distance
+head's bias starts at the mean distance label and the action head's at straight ahead at one waypoint
+spacing per frame, and (``learning_rate``) the rate rises linearly over the first ``warmup_steps``
+steps. Together they keep 20–26 of the 32 units alive through step 100.
 """
 
 from __future__ import annotations
@@ -43,7 +53,8 @@ from torch.nn import functional as F
 from egonav.geometry import Pose2D
 from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
 
-__all__ = ["TrainConfig", "TrajectoryDataset", "gnm_loss", "train_gnm"]
+__all__ = ["TrainConfig", "TrajectoryDataset", "expected_distance_label", "gnm_loss", "init_output_biases",
+           "learning_rate", "train_gnm"]
 
 MAX_DIST, MIN_ACTION_DIST, MAX_ACTION_DIST = 20, 2, 10
 ALPHA = 0.5
@@ -59,6 +70,7 @@ class TrainConfig:
     len_traj_pred: int = 5
     seed: int = 0
     device: str = "cpu"
+    warmup_steps: int = 300
 
 
 class TrajectoryDataset(torch.utils.data.Dataset):
@@ -143,6 +155,33 @@ def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
     return ALPHA * 1e-2 * dist_loss + (1 - ALPHA) * action_loss
 
 
+def expected_distance_label() -> float:
+    """Mean distance label under the goal sampling (frames): d uniform in 1 … MAX_DIST, or MAX_DIST for a
+    negative (probability 1/(MAX_DIST + 1)); ignores the clipping at a trajectory's end."""
+    p_negative = 1.0 / (MAX_DIST + 1)
+    return (1.0 - p_negative) * (MAX_DIST + 1) / 2.0 + p_negative * MAX_DIST
+
+
+def init_output_biases(model: GNM) -> None:
+    """Start the heads at the label means: distance = ``expected_distance_label()``; actions = straight
+    ahead, one waypoint spacing per frame (raw per-step deltas (1, 0), angle (cos, sin) = (1, 0))."""
+    with torch.no_grad():
+        model.dist_predictor[0].bias.fill_(expected_distance_label())
+        deltas = torch.zeros(model.len_trajectory_pred, model.num_action_params)
+        deltas[:, 0] = 1.0
+        if model.learn_angle:
+            deltas[:, 2] = 1.0
+        model.action_predictor[0].bias.copy_(deltas.flatten())
+
+
+def learning_rate(step: int, config: TrainConfig) -> float:
+    """Rate for optimiser step ``step`` (0-based, counted over all epochs): linear warm-up from
+    lr / warmup_steps to lr over the first ``warmup_steps`` steps, then constant."""
+    if config.warmup_steps <= 0:
+        return config.lr
+    return config.lr * min(1.0, (step + 1) / config.warmup_steps)
+
+
 def recalibrate_batch_norm(model: torch.nn.Module, loader, batches: int, device: str) -> None:
     """Re-estimate every BatchNorm's running mean/variance as the cumulative average over ``batches``
     batches with the current weights (train-mode forward passes without gradient)."""
@@ -168,23 +207,26 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
     dataset = TrajectoryDataset(data_dir, config.context_size, config.len_traj_pred, config.seed, augment=True)
     loader = torch.utils.data.DataLoader(dataset, batch_size=config.batch, shuffle=True, num_workers=0,
                                          generator=torch.Generator().manual_seed(config.seed))
-    model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024).to(config.device)
+    model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024)
+    init_output_biases(model)
+    model = model.to(config.device, memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, betas=(0.9, 0.98))
     start = 0
     if out.exists():
         state = torch.load(out, map_location=config.device, weights_only=True)
         model.load_state_dict(state["model"], strict=True)
         optimiser.load_state_dict(state["optimizer"])
-        for group in optimiser.param_groups:
-            group["lr"] = config.lr  # the configured rate wins over the stored one (a step decay on resume)
         start = int(state["epoch"]) + 1
         log(f"resuming from {out} after epoch {start - 1} (lr {config.lr:g})")
     for epoch in range(start, config.epochs):
         began = time.perf_counter()
         model.train()
         losses = []
-        for obs, goal, dist, action, mask in loader:
-            obs, goal = obs.to(config.device), goal.to(config.device)
+        for k, (obs, goal, dist, action, mask) in enumerate(loader):
+            for group in optimiser.param_groups:  # the configured rate also wins over a resumed one (a step decay)
+                group["lr"] = learning_rate(epoch * len(loader) + k, config)
+            obs = obs.to(config.device, memory_format=torch.channels_last)
+            goal = goal.to(config.device, memory_format=torch.channels_last)
             dist_pred, action_pred = model(obs, goal)
             loss = gnm_loss(dist_pred, action_pred, dist.to(config.device), action.to(config.device),
                             mask.to(config.device))
