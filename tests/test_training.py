@@ -97,9 +97,21 @@ def test_learning_rate_warms_up_linearly_then_stays():
     assert learning_rate(0, TrainConfig(lr=1e-3, warmup_steps=0)) == 1e-3
 
 
-def test_cli_warmup_default_is_the_training_default():
-    option = next(p for p in main.commands["train"].commands["gnm"].params if p.name == "warmup_steps")
-    assert option.default == TrainConfig.warmup_steps
+def _distance_bias_after_one_frozen_epoch(dataset_dir, out, *flags) -> float:
+    result = CliRunner().invoke(main, ["train", "gnm", "--data", str(dataset_dir), "--out", str(out), "--epochs", "1",
+                                       "--batch", "32", "--lr", "1e-12", *flags])  # lr 1e-12: weights stay put
+    assert result.exit_code == 0, result.output
+    return float(torch.load(out, weights_only=True)["model"]["dist_predictor.0.bias"])
+
+
+def test_training_starts_the_distance_head_at_the_mean_label(dataset_dir, tmp_path):
+    bias = _distance_bias_after_one_frozen_epoch(dataset_dir, tmp_path / "gnm.pt")
+    assert bias == pytest.approx(expected_distance_label(), abs=1e-6)
+
+
+def test_official_start_keeps_the_default_head_initialisation(dataset_dir, tmp_path):
+    bias = _distance_bias_after_one_frozen_epoch(dataset_dir, tmp_path / "gnm.pt", "--official-start")
+    assert abs(bias) < 1.0 / np.sqrt(32)  # torch's default bias init: uniform within ±1/sqrt(fan_in)
 
 
 def test_train_resumes_and_the_checkpoint_loads(dataset_dir, tmp_path):

@@ -260,14 +260,16 @@ def train_group() -> None:
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:0, …")
 @click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=7e-4, show_default=True,
               help="Adam learning rate (the official 7e-4); also applied when resuming, for a step decay.")
-@click.option("--warmup-steps", type=click.IntRange(min=0), default=300, show_default=True,
-              help="Steps of linear learning-rate warm-up at the start (0: the full rate from the first step).")
+@click.option("--official-start", is_flag=True,
+              help="Default initialisation of the heads and the full rate from the first step (the official "
+                   "start; the shipped gnm-sim was trained so) instead of heads at the label means and a "
+                   "300-step warm-up.")
 def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float,
-                      warmup_steps: int) -> None:
+                      official_start: bool) -> None:
     """Train GNM with the official losses and goal sampling."""
-    from egonav.prediction.training import TrainConfig, train_gnm
+    from egonav.prediction.training import OFFICIAL_START, TrainConfig, train_gnm
 
-    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr, warmup_steps=warmup_steps)
+    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr, **(OFFICIAL_START if official_start else {}))
     try:
         train_gnm(data_dir, out_file, config, log=click.echo)
     except ValueError as err:

@@ -34,7 +34,8 @@ batch at step 1, 6 at step 25, 5 from then on, and in a model trained 5 epochs s
 of the 1024 encoder units) — it predicts a constant. Therefore (``init_output_biases``) the distance
 head's bias starts at the mean distance label and the action head's at straight ahead at one waypoint
 spacing per frame, and (``learning_rate``) the rate rises linearly over the first ``warmup_steps``
-steps. Together they keep 20–26 of the 32 units alive through step 100.
+steps. Together they keep 20–26 of the 32 units alive through step 100. ``OFFICIAL_START`` (CLI
+``--official-start``) restores the official start; the shipped gnm-sim was trained with it.
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ from torch.nn import functional as F
 from egonav.geometry import Pose2D
 from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
 
-__all__ = ["TrainConfig", "TrajectoryDataset", "expected_distance_label", "gnm_loss", "init_output_biases",
+__all__ = ["OFFICIAL_START", "TrainConfig", "TrajectoryDataset", "expected_distance_label", "gnm_loss", "init_output_biases",
            "learning_rate", "train_gnm"]
 
 MAX_DIST, MIN_ACTION_DIST, MAX_ACTION_DIST = 20, 2, 10
@@ -71,6 +72,7 @@ class TrainConfig:
     seed: int = 0
     device: str = "cpu"
     warmup_steps: int = 300
+    heads_at_label_means: bool = True
 
 
 class TrajectoryDataset(torch.utils.data.Dataset):
@@ -155,6 +157,9 @@ def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
     return ALPHA * 1e-2 * dist_loss + (1 - ALPHA) * action_loss
 
 
+OFFICIAL_START = {"warmup_steps": 0, "heads_at_label_means": False}
+
+
 def expected_distance_label() -> float:
     """Mean distance label under the goal sampling (frames): d uniform in 1 … MAX_DIST, or MAX_DIST for a
     negative (probability 1/(MAX_DIST + 1)); ignores the clipping at a trajectory's end."""
@@ -208,7 +213,8 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
     loader = torch.utils.data.DataLoader(dataset, batch_size=config.batch, shuffle=True, num_workers=0,
                                          generator=torch.Generator().manual_seed(config.seed))
     model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024)
-    init_output_biases(model)
+    if config.heads_at_label_means:
+        init_output_biases(model)
     model = model.to(config.device, memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, betas=(0.9, 0.98))
     start = 0
