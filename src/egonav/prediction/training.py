@@ -31,11 +31,12 @@ official start (default initialisation, the full rate from the first step) the i
 from the labels (loss 2.96 against 0.63 for the label means), and the first large updates switch off
 most ReLUs of the 32-unit fusion layer: measured on the swerving drives, 26 of 32 units respond to a
 batch at step 1, 6 at step 25, 5 through step 150, and in a model trained 5 epochs so only 8 of 32 (84
-and 82 of the 1,024 units of the two compression layers) — it predicts a constant. Therefore (``init_output_biases``) the distance
-head's bias starts at the mean distance label and the action head's at straight ahead at one waypoint
-spacing per frame, and (``learning_rate``) the rate rises linearly over the first ``warmup_steps``
-steps. Together they keep 20–26 of the 32 units alive through step 100. ``OFFICIAL_START`` (CLI
-``--official-start``) restores the official start; the shipped gnm-sim was trained with it.
+and 82 of the 1,024 units of the two compression layers) — it predicts a constant. Therefore
+(``init_output_biases``) the distance head's bias starts at the mean distance label and the action
+head's at straight ahead at one waypoint spacing per frame, and (``learning_rate``) the rate rises
+linearly over the first ``warmup_steps`` steps. Together they keep 20–26 of the 32 units alive through
+step 100. ``OFFICIAL_START`` (CLI ``--official-start``) restores the official start; the shipped gnm-sim
+was trained with it.
 """
 
 from __future__ import annotations
@@ -54,8 +55,8 @@ from torch.nn import functional as F
 from egonav.geometry import Pose2D
 from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
 
-__all__ = ["OFFICIAL_START", "TrainConfig", "TrajectoryDataset", "expected_distance_label", "gnm_loss", "init_output_biases",
-           "learning_rate", "train_gnm"]
+__all__ = ["OFFICIAL_START", "TrainConfig", "TrajectoryDataset", "expected_distance_label", "gnm_loss",
+           "init_output_biases", "learning_rate", "train_gnm"]
 
 MAX_DIST, MIN_ACTION_DIST, MAX_ACTION_DIST = 20, 2, 10
 ALPHA = 0.5
