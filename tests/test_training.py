@@ -15,6 +15,7 @@ from egonav.prediction.training import (  # noqa: E402
     gnm_loss,
     init_output_biases,
     learning_rate,
+    seed_epoch_sampling,
 )
 
 
@@ -125,6 +126,20 @@ def test_train_resumes_and_the_checkpoint_loads(dataset_dir, tmp_path):
     assert second.exit_code == 0 and "resuming" in second.output and "epoch 1:" in second.output
     model = load_gnm(out)  # the predictor loads our training checkpoints strictly too
     assert model.context_size == 5
+
+
+def test_epoch_sampling_depends_on_the_seed_and_epoch_alone(dataset_dir):
+    data, shuffle = TrajectoryDataset(dataset_dir), torch.Generator()
+
+    def draws(epoch: int) -> tuple[list[int], list[float]]:  # what the loader of this epoch would draw first
+        seed_epoch_sampling(data, shuffle, 0, epoch)
+        order = list(torch.utils.data.RandomSampler(data, generator=shuffle))[:8]
+        return order, [float(data[k][2]) for k in order]
+
+    resumed = draws(1)  # epoch 1 as a resumed run starts it
+    draws(0)
+    assert draws(1) == resumed  # epoch 1 after epoch 0, as in an uninterrupted run
+    assert draws(2) != resumed
 
 
 def test_gnm_sim_export_round_trips_in_float16(dataset_dir, tmp_path):

@@ -36,7 +36,10 @@ and 82 of the 1,024 units of the two compression layers) — it predicts a const
 head's at straight ahead at one waypoint spacing per frame, and (``learning_rate``) the rate rises
 linearly over the first ``warmup_steps`` steps. Together they keep 20–26 of the 32 units alive through
 step 100. ``OFFICIAL_START`` (CLI ``--official-start``) restores the official start; the shipped gnm-sim
-was trained with it.
+was trained with the default start.
+
+Sampling (goals, negatives, augmentation, shuffle order) is seeded per epoch from (seed, epoch), so a run
+resumed from its checkpoint draws the same samples as one that was never interrupted.
 """
 
 from __future__ import annotations
@@ -56,7 +59,7 @@ from egonav.geometry import Pose2D
 from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
 
 __all__ = ["OFFICIAL_START", "TrainConfig", "TrajectoryDataset", "expected_distance_label", "gnm_loss",
-           "init_output_biases", "learning_rate", "train_gnm"]
+           "init_output_biases", "learning_rate", "seed_epoch_sampling", "train_gnm"]
 
 MAX_DIST, MIN_ACTION_DIST, MAX_ACTION_DIST = 20, 2, 10
 ALPHA = 0.5
@@ -207,12 +210,21 @@ def recalibrate_batch_norm(model: torch.nn.Module, loader, batches: int, device:
     model.eval()
 
 
+def seed_epoch_sampling(dataset: TrajectoryDataset, shuffle: torch.Generator, seed: int, epoch: int) -> None:
+    """Seed the dataset's draws (goals, negatives, augmentation) and the shuffle order of ``epoch`` from
+    (``seed``, ``epoch``) alone."""
+    sequence = np.random.SeedSequence([seed, epoch])
+    dataset.rng = np.random.default_rng(sequence)
+    shuffle.manual_seed(int(sequence.generate_state(1, np.uint64)[0]))
+
+
 def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path:
     """Train (or resume training of) a GNM; the checkpoint at ``out`` is rewritten after every epoch."""
     torch.manual_seed(config.seed)
     dataset = TrajectoryDataset(data_dir, config.context_size, config.len_traj_pred, config.seed, augment=True)
+    shuffle = torch.Generator()
     loader = torch.utils.data.DataLoader(dataset, batch_size=config.batch, shuffle=True, num_workers=0,
-                                         generator=torch.Generator().manual_seed(config.seed))
+                                         generator=shuffle)
     model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024)
     if config.heads_at_label_means:
         init_output_biases(model)
@@ -227,6 +239,7 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
         log(f"resuming from {out} after epoch {start - 1} (lr {config.lr:g})")
     for epoch in range(start, config.epochs):
         began = time.perf_counter()
+        seed_epoch_sampling(dataset, shuffle, config.seed, epoch)
         model.train()
         losses = []
         for k, (obs, goal, dist, action, mask) in enumerate(loader):
