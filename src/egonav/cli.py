@@ -262,8 +262,7 @@ def train_group() -> None:
               help="Adam learning rate (the official 7e-4); also applied when resuming, for a step decay.")
 @click.option("--official-start", is_flag=True,
               help="Default initialisation of the heads and the full rate from the first step (the official "
-                   "start; the shipped gnm-sim was trained so) instead of heads at the label means and a "
-                   "300-step warm-up.")
+                   "start) instead of heads at the label means and a 300-step warm-up.")
 def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float,
                       official_start: bool) -> None:
     """Train GNM with the official losses and goal sampling."""
