@@ -24,7 +24,7 @@ from egonav.sim.layouts import generate_scene
 from egonav.sim.render import Lighting, MujocoRenderer
 from egonav.sim.robot import RobotConfig
 from egonav.topomap import DescriptorSet, MapView, TopoMap
-from egonav.vpr import make_backend
+from egonav.vpr import VprConfig, make_descriptor
 from egonav.vpr.matching import NodeDescriptors, describe_map
 
 CONDITIONS = {"same light": (Lighting(), 0.0), "shifted light": (Lighting.shifted(), 0.0),
@@ -65,7 +65,7 @@ def evaluate(scenes: list[tuple[str, int]], robot: RobotConfig) -> None:
             images = [renderer.render(p).rgb for p in poses]
             truth = [int(np.argmin(np.linalg.norm(base_map.poses[:, :2] - p[:2], axis=1))) for p in poses]
             for name in BACKENDS:
-                backend = make_backend(name)
+                backend = make_descriptor(VprConfig(backend=name))
                 topomap = base_map.with_descriptors(describe_map(base_map, backend))
                 nodes = NodeDescriptors(topomap, backend.name, backend.dim)
                 q = backend.describe(images)
@@ -92,7 +92,7 @@ def timings(robot: RobotConfig) -> None:
     print("| backend | describe one image | window match (11 nodes) | sequence localization, 10,000 nodes, 5 keyframes |")
     print("|---|---|---|---|")
     for name in BACKENDS:
-        backend = make_backend(name)
+        backend = make_descriptor(VprConfig(backend=name))
         t_desc = time_ms(lambda: backend.describe([image]), 50)[0]
         n = 10_000
         vectors = rng.standard_normal((n, backend.dim)).astype(np.float32)

@@ -8,6 +8,7 @@ import zlib
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 
 def _find_conformance() -> Path:
@@ -22,8 +23,16 @@ def _find_conformance() -> Path:
 CONFORMANCE = _find_conformance()
 
 
+def fixture(name: str) -> Path:
+    """The path of a conformance fixture; the calling test is skipped, with the reason, when it is absent."""
+    path = CONFORMANCE / name
+    if not path.is_file():
+        pytest.skip(f"conformance fixture {name} not found in {CONFORMANCE} (the shared/ folder beside the repository)")
+    return path
+
+
 def manifest(name: str, variant: str) -> list[tuple[str, tuple[int, ...], str]]:
-    data = json.loads((CONFORMANCE / name).read_text())
+    data = json.loads(fixture(name).read_text())
     return [(k, tuple(shape), dtype) for k, shape, dtype in data[variant]]
 
 

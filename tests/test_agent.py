@@ -5,10 +5,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from egonav.agent import STAGES, EgoNavAgent
+from egonav.agent import EgoNavAgent
 from egonav.bench.runner import EpisodeSpec, RunOptions, run_episode
 from egonav.config import PRESETS, missing_stages, preset
 from egonav.sim.robot import RobotConfig
+from egonav.trace import STAGES, Phase
+from egonav.vpr import make_descriptor
 
 
 @pytest.mark.parametrize("name", list(PRESETS))
@@ -31,8 +33,7 @@ def test_each_preset_runs_a_short_episode(name, predictor, options):
         assert key in record
     assert record["steps"] >= 1 and 0.0 <= record["spl"] <= 1.0
     assert record["stage_ms"]["localization"] is not None
-    if preset(name).refinement.enabled:
-        assert record["stage_ms"]["refinement"] is not None
+    assert (record["stage_ms"]["refinement"] is not None) == preset(name).refinement.enabled
     stopped = record["stop_reason"] not in ("collision", "step limit")  # the agent stopped of its own accord
     assert record["success"] == (stopped and record["final_distance_m"] <= 1.0 and record["collisions"] == 0)
 
@@ -40,23 +41,26 @@ def test_each_preset_runs_a_short_episode(name, predictor, options):
 def test_agent_trace_holds_every_stage(options):
     from egonav.bench.runner import find_episode
     from egonav.sim.env import NavigationEnv
-    from egonav.vpr import make_backend
 
     config = preset("egonav")
-    episode, world = find_episode("short", 1, options, make_backend(config.vpr.backend))
+    episode, world = find_episode("short", 1, options, make_descriptor(config.vpr))
     robot = options.robot
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free)
     agent = EgoNavAgent(config, robot.camera(), robot.mount())
     agent.reset(world.topomap, episode.goal_node)
     obs = env.reset()
+    traces = []
     for _ in range(5):
         command, trace = agent.step(obs)
+        traces.append(trace)
         obs, _ = env.step(command)
-    assert np.isfinite([command.v_mps, command.omega_radps]).all()
-    if trace.phase == "tracking" and not trace.done:
-        assert set(trace.stage_ms) == set(STAGES)
-        assert trace.prediction is not None and trace.refinement is not None and trace.plan is not None
-        assert trace.params is not None and 0.0 <= trace.g_c <= 1.0
+    assert all(np.isfinite([t.command.v_mps, t.command.omega_radps]).all() for t in traces)
+    trace = traces[-1]  # this episode's first cycles all track (the start is localized)
+    assert trace.phase is Phase.TRACKING and not trace.done
+    assert set(trace.stage_ms) == set(STAGES)
+    assert trace.prediction is not None and trace.refinement is not None and trace.plan is not None
+    assert trace.segmentation is not None and trace.grid is not None
+    assert trace.params is not None and 0.0 <= trace.g_c <= 1.0
 
 
 def test_step_before_reset_and_bad_goal_are_refused(options):
@@ -66,24 +70,25 @@ def test_step_before_reset_and_bad_goal_are_refused(options):
         agent.step(None)
     from egonav.bench.runner import find_episode
     from egonav.topomap import NodeNotInMapError
-    from egonav.vpr import make_backend
 
-    _, world = find_episode("short", 0, options, make_backend("hog"))
+    _, world = find_episode("short", 0, options, make_descriptor(preset("egonav").vpr))
     with pytest.raises(NodeNotInMapError):
         agent.reset(world.topomap, 10**6)
 
 
-def test_the_configured_predictor_is_the_default():
-    from egonav.agent import make_predictor
+def test_the_configured_predictor_is_built():
     from egonav.config import load_config
+    from egonav.params import ConfigError
+    from egonav.prediction import make_predictor
 
     pytest.importorskip("torch")
+    camera = RobotConfig().camera()
     config = load_config({"prediction": {"predictor": "gnm-sim"}})
-    predictor = make_predictor("default", config)
+    predictor = make_predictor(config.prediction, camera)
     from egonav.prediction.gnm_sim import load_gnm_sim
 
     spacing = float(load_gnm_sim()[1]["metric_waypoint_spacing"])
     assert predictor.name == "gnm-sim" and predictor.config.metres_per_unit == pytest.approx(spacing)
-    assert make_predictor("default", preset("egonav")).name == "map-poses"
-    with pytest.raises(ValueError, match="needs prediction.checkpoint"):
-        make_predictor("default", load_config({"prediction": {"predictor": "gnm"}}))
+    assert make_predictor(preset("egonav").prediction, camera).name == "map-poses"
+    with pytest.raises(ConfigError, match="needs a checkpoint"):
+        make_predictor(load_config({"prediction": {"predictor": "gnm"}}).prediction, camera)

@@ -3,14 +3,9 @@ import json
 import pytest
 from click.testing import CliRunner
 
-from egonav.bench.report import sr_interval, summarise, write_reports
+from egonav.bench.metrics import summarise
+from egonav.bench.report import write_reports
 from egonav.cli import main
-
-
-def test_wilson_interval_hand_values():
-    lo, hi = sr_interval(15, 30)
-    assert lo == pytest.approx(0.332, abs=1e-3) and hi == pytest.approx(0.668, abs=1e-3)
-    assert sr_interval(0, 30)[0] == 0.0 and sr_interval(30, 30)[1] == pytest.approx(1.0)
 
 
 def _record(preset, level, success, spl, seed=0):

@@ -7,11 +7,13 @@ from egonav.config import (
     PRESETS,
     AgentConfig,
     StageNotImplementedError,
+    config_digest,
     dump_config,
     load_config,
     missing_stages,
     preset,
     require_implemented,
+    resolve_config,
 )
 from egonav.params import ConfigError, config_to_mapping
 from egonav.refinement import RefinementConfig
@@ -44,8 +46,10 @@ def test_yaml_round_trip_of_every_preset(name, tmp_path):
 
 def test_presets_follow_the_design_table():
     gnm, placenav, pf = preset("gnm"), preset("placenav"), preset("placenav-falco")
-    assert gnm.localization.retrieval == "sequential" and gnm.planner.kind == "direct"
-    assert placenav.localization.retrieval == "window" and not placenav.refinement.enabled
+    assert gnm.planner.kind == "direct" and not gnm.localization.filtering
+    assert (gnm.localization.window_behind_nodes, gnm.localization.window_ahead_nodes) == (4, 4)
+    assert gnm.localization.lookahead_nodes == 1
+    assert placenav.localization.tracker == "window" and not placenav.refinement.enabled
     assert pf.planner.kind == "falco" and not pf.modulation.enabled and not pf.refinement.enabled
     assert preset("egonav-refine").refinement.enabled and not preset("egonav-refine").modulation.enabled
     adaptive = preset("egonav-adaptive")
@@ -114,12 +118,54 @@ def test_invalid_yaml_is_reported(tmp_path):
         load_config(path)
 
 
-def test_missing_stages_are_reported_when_used(monkeypatch):
-    from egonav import config as config_module
+def test_a_backend_whose_code_cannot_load_is_reported_when_used():
+    from egonav.vpr import DESCRIPTORS
 
-    monkeypatch.setitem(config_module.STAGE_IMPLEMENTATIONS, ("refinement", "enabled", True), "egonav.nowhere:refine")
-    missing = missing_stages(preset("egonav"))
-    assert "refinement" in missing
-    with pytest.raises(StageNotImplementedError, match="refinement"):
-        require_implemented(preset("egonav"), "preset 'egonav'")
-    assert "refinement" not in missing_stages(preset("placenav"))
+    DESCRIPTORS.register("absent-test", "egonav.nowhere:factory", doc="a backend without its module")
+    try:
+        config = load_config({"vpr": {"backend": "absent-test"}})
+        assert missing_stages(config) == ["vpr.backend = 'absent-test'"]
+        with pytest.raises(StageNotImplementedError, match="absent-test"):
+            require_implemented(config)
+    finally:
+        DESCRIPTORS.unregister("absent-test")
+    assert missing_stages(preset("egonav")) == []
+
+
+def test_a_file_on_a_preset_composes_preset_first(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("planner:\n  speed_v0_mps: 0.3\n")
+    resolved = resolve_config("gnm", path)
+    assert resolved.config.planner.speed_v0_mps == 0.3 and resolved.config.planner.kind == "direct"
+    assert resolved.name == "gnm+mine.yaml"
+    assert resolved.sources["planner.speed_v0_mps"] == str(path) and resolved.sources["planner.kind"] == "preset gnm"
+
+
+def test_a_file_and_a_preset_that_disagree_are_refused(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("preset: placenav\n")
+    with pytest.raises(ConfigError, match="sets preset 'placenav' but --preset is 'gnm'"):
+        resolve_config("gnm", path)
+    assert resolve_config("placenav", path).config == preset("placenav")
+
+
+def test_a_missing_config_file_is_named(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read .*absent.yaml"):
+        resolve_config(None, tmp_path / "absent.yaml")
+
+
+def test_the_dump_names_what_set_each_overridden_value(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("localization:\n  window_ahead_nodes: 9\n")
+    resolved = resolve_config("gnm", path)
+    lines = dump_config(resolved.config, resolved.sources).splitlines()
+    ahead = next(line for line in lines if line.strip().startswith("window_ahead_nodes:"))
+    assert ahead.startswith("  window_ahead_nodes: 9") and f"source: {path} (default 8:" in ahead
+    behind = next(line for line in lines if line.strip().startswith("window_behind_nodes:"))
+    assert behind.startswith("  window_behind_nodes: 4") and "source: preset gnm (default 2:" in behind
+
+
+def test_the_digest_tells_configurations_apart():
+    assert config_digest(preset("egonav")) == config_digest(load_config({}))
+    assert config_digest(preset("egonav")) != config_digest(preset("egonav-no-safe"))
+    assert len(config_digest(preset("egonav"))) == 12

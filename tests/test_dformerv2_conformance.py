@@ -7,7 +7,7 @@ torch = pytest.importorskip("torch")
 
 from egonav.checkpoints import CheckpointError  # noqa: E402
 from egonav.perception.dformerv2 import DFormerV2, load_dformerv2  # noqa: E402
-from tests.conformance import CONFORMANCE, manifest, recipe_weights  # noqa: E402
+from tests.conformance import fixture, manifest, recipe_weights  # noqa: E402
 
 MANIFEST = "dformerv2_state_dict_manifest.json"
 
@@ -28,7 +28,7 @@ def _recipe_model(variant="S", dataset="NYUDepthv2"):
 
 @pytest.fixture(scope="module")
 def golden():
-    return np.load(CONFORMANCE / "dformerv2_s_golden.npz")
+    return np.load(fixture("dformerv2_s_golden.npz"))
 
 
 @pytest.fixture(scope="module")

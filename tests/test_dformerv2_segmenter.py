@@ -133,14 +133,13 @@ def test_cli_segments_with_a_checkpoint_and_exports_it(checkpoint, tmp_path):
     assert result.exit_code == 0, result.output
     assert (np.load(tmp_path / "onnx" / "classes.npy") == classes).mean() > 0.99
     missing = runner.invoke(main, [*args, "--out", str(tmp_path / "x")])
-    assert missing.exit_code != 0 and "needs --checkpoint" in missing.output
+    assert missing.exit_code != 0 and "needs a checkpoint" in missing.output
 
 
 def test_the_agent_configuration_selects_dformerv2(checkpoint):
-    from egonav.agent import make_segmenter
     from egonav.config import load_config, missing_stages
     from egonav.geometry import CameraMount, PinholeCamera
-    from egonav.perception import PerceptionConfig
+    from egonav.perception import PerceptionConfig, make_segmenter
 
     config = load_config({"preset": "egonav", "perception": {"segmenter": "dformerv2", "checkpoint": str(checkpoint),
                                                              "learned_input_height": 96, "learned_input_width": 128}})
@@ -148,5 +147,5 @@ def test_the_agent_configuration_selects_dformerv2(checkpoint):
     seg = make_segmenter(config.perception, PinholeCamera.from_fov(128, 96, 90.0), CameraMount())
     assert isinstance(seg, DFormerV2Segmenter) and seg.input_size_hw == (96, 128)
     assert seg.traversable_classes.tolist() == [1, 19]
-    with pytest.raises(ValueError, match="needs perception.checkpoint"):
+    with pytest.raises(ValueError, match="perception.checkpoint.*needs a checkpoint"):
         make_segmenter(PerceptionConfig(segmenter="dformerv2"), PinholeCamera.from_fov(128, 96, 90.0), CameraMount())

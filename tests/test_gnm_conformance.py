@@ -12,12 +12,12 @@ from egonav.checkpoints import CheckpointError  # noqa: E402
 from egonav.geometry import Pose2D  # noqa: E402
 from egonav.prediction.base import SubgoalQuery  # noqa: E402
 from egonav.prediction.gnm import GNM, GnmPredictor, load_gnm, preprocess_frames, torch_runner  # noqa: E402
-from tests.conformance import CONFORMANCE, checksum, manifest, recipe_weights  # noqa: E402
+from tests.conformance import checksum, fixture, manifest, recipe_weights  # noqa: E402
 
 
 @pytest.fixture(scope="module")
 def golden():
-    return np.load(CONFORMANCE / "gnm_golden.npz")
+    return np.load(fixture("gnm_golden.npz"))
 
 
 def _model(golden, variant="gnm"):

@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
-from egonav.localization import LocalizationConfig, PathTracker, Recovery, RecoveryPhase, SequenceLocalizer
+from egonav.localization import LocalizationConfig, PathTracker, Recovery, SequenceLocalizer
 from egonav.observation import Command
 from egonav.topomap import DescriptorSet, MapView, TopoMap
+from egonav.trace import Phase
 from egonav.vpr.base import DescriptorMismatchError
 from egonav.vpr.matching import NodeDescriptors
 
@@ -141,10 +142,10 @@ def test_recovery_replays_commands_in_reverse_then_relocalizes():
     rec.start()
     d = topomap.descriptors.vectors
     steps = [rec.step(d[k]) for k in (9, 8, 7)]  # the robot moves back one node per replayed command
-    assert [s.phase for s in steps] == [RecoveryPhase.BACKTRACKING] * 3
+    assert [s.phase for s in steps] == [Phase.BACKTRACKING] * 3
     assert [(s.command.v_mps, s.command.omega_radps) for s in steps] == [(-0.25, -0.05)] * 3
     done = rec.step(d[6])
-    assert done.phase is RecoveryPhase.TRACKING and done.relocalized_node == 6
+    assert done.phase is Phase.TRACKING and done.relocalized_node == 6
     assert rec.tries == 0  # a successful recovery resets its tries
 
 
@@ -159,5 +160,5 @@ def test_recovery_gives_up_after_its_tries_and_stops():
     d = topomap.descriptors.vectors
     rec.step(d[12])
     result = rec.step(d[12])  # two identical aliased keyframes: ambiguous, and no try left
-    assert result.phase is RecoveryPhase.FAILED and result.command == Command.stop()
-    assert rec.step(d[13]).phase is RecoveryPhase.FAILED
+    assert result.phase is Phase.FAILED and result.command == Command.stop()
+    assert rec.step(d[13]).phase is Phase.FAILED

@@ -8,7 +8,7 @@ from egonav.sim.collect import collect_map
 from egonav.sim.layouts import generate_scene
 from egonav.sim.render import Lighting, MujocoRenderer
 from egonav.sim.robot import RobotConfig
-from egonav.vpr import VprConfig, make_backend
+from egonav.vpr import VprConfig, make_descriptor
 from egonav.vpr.matching import NodeDescriptors, describe_map
 
 ROBOT = RobotConfig(width_px=160, height_px=120)
@@ -19,7 +19,7 @@ def world():
     scene = generate_scene("apartment", 2)
     renderer = MujocoRenderer(scene, ROBOT)
     topomap = collect_map(scene, ROBOT, renderer=renderer)
-    backend = make_backend(VprConfig().backend)
+    backend = make_descriptor(VprConfig())
     topomap = topomap.with_descriptors(describe_map(topomap, backend))
     ends = np.argsort(np.linalg.norm(topomap.poses[:, :2] - topomap.poses[0, :2], axis=1))[-1]
     path = topomap.shortest_path(0, int(ends))

@@ -6,9 +6,9 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from egonav.checkpoints import CheckpointError  # noqa: E402
-from egonav.vpr import make_backend  # noqa: E402
+from egonav.vpr import VprConfig, make_descriptor  # noqa: E402
 from egonav.vpr.mixvpr import MixVPR, MixVprBackend, preprocess  # noqa: E402
-from tests.conformance import CONFORMANCE, checksum, manifest, recipe_weights  # noqa: E402
+from tests.conformance import checksum, fixture, manifest, recipe_weights  # noqa: E402
 
 VARIANTS = {4096: (1024, 4, "16dd73f52359432f3fe61c7988fc41799da1f155892da176c2527ffb15a05d22"),
             512: (256, 2, "d23ee0a3d4016cb20616374bd7b0f57564fea4f61146d78ac51aa0e0e5afd706"),
@@ -17,7 +17,7 @@ VARIANTS = {4096: (1024, 4, "16dd73f52359432f3fe61c7988fc41799da1f155892da176c25
 
 @pytest.fixture(scope="module")
 def golden():
-    return np.load(CONFORMANCE / "mixvpr_golden.npz")
+    return np.load(fixture("mixvpr_golden.npz"))
 
 
 def _model(dim):
@@ -49,7 +49,7 @@ def test_checkpoint_file_loads_strictly_and_describes(tmp_path):
     model = _model(512)
     path = tmp_path / "mixvpr512.ckpt"
     torch.save({"state_dict": {f"module.{k}": v for k, v in model.state_dict().items()}}, path)
-    backend = make_backend("mixvpr", str(path))
+    backend = make_descriptor(VprConfig(backend="mixvpr", checkpoint=str(path)))
     assert backend.dim == 512 and backend.name == "mixvpr-512"
     rng = np.random.default_rng(0)
     desc = backend.describe([rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)])

@@ -49,8 +49,7 @@ def test_ground_plane_segmentation_agrees_with_the_labels(doorway):
     iou = (seg.traversable & floor).sum() / (seg.traversable | floor).sum()
     assert iou > 0.9, iou
     labels = SimLabelSegmenter()
-    labels.set_labels(view.labels)
-    np.testing.assert_array_equal(labels.segment(view.rgb, view.depth).traversable, floor & np.isfinite(view.depth))
+    np.testing.assert_array_equal(labels.segment(view.rgb, view.depth, labels=view.labels).traversable, floor & np.isfinite(view.depth))
 
 
 def test_a_waypoint_on_the_door_frame_moves_into_the_opening(doorway):

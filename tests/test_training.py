@@ -6,6 +6,7 @@ torch = pytest.importorskip("torch")
 from click.testing import CliRunner  # noqa: E402
 
 from egonav.cli import main  # noqa: E402
+from egonav.prediction import PredictionConfig  # noqa: E402
 from egonav.prediction.gnm import GNM, load_gnm  # noqa: E402
 from egonav.prediction.training import (  # noqa: E402
     MAX_DIST,
@@ -164,7 +165,7 @@ def test_gnm_sim_export_round_trips_in_float16(dataset_dir, tmp_path):
     with torch.no_grad():
         for a, b in zip(model(obs, goal), reference(obs, goal)):
             np.testing.assert_allclose(a.numpy(), b.numpy(), atol=0.05, rtol=0.02)  # float16 weights
-    predictor = gnm_sim_predictor(path=weights)
+    predictor = gnm_sim_predictor(PredictionConfig(predictor="gnm-sim", checkpoint=str(weights)))
     assert predictor.config.metres_per_unit == pytest.approx(spacing)
     with pytest.raises(ValueError, match="not a checkpoint written by `egonav train gnm`"):
         from egonav.prediction.gnm_sim import write_gnm_sim
@@ -205,7 +206,7 @@ def test_onnx_export_of_gnm_sim_keeps_its_metres_per_unit(tmp_path):
     out = tmp_path / "gnm_sim.onnx"
     result = CliRunner().invoke(main, ["export", "gnm", "--checkpoint", "gnm-sim", "--out", str(out)])
     assert result.exit_code == 0, result.output
-    exported = onnx_predictor(out, PredictionConfig(metres_per_unit=0.05))
+    exported = onnx_predictor(PredictionConfig(checkpoint=str(out), metres_per_unit=0.05))
     assert exported.config.metres_per_unit == pytest.approx(float(load_gnm_sim()[1]["metric_waypoint_spacing"]))
     shipped = gnm_sim_predictor()
     rng = np.random.default_rng(1)
@@ -220,7 +221,7 @@ def test_onnx_export_of_gnm_sim_keeps_its_metres_per_unit(tmp_path):
 def test_export_gnm_names_a_missing_checkpoint(tmp_path):
     result = CliRunner().invoke(main, ["export", "gnm", "--checkpoint", str(tmp_path / "none.pth"),
                                        "--out", str(tmp_path / "x.onnx")])
-    assert result.exit_code == 2 and "no such checkpoint file" in result.output
+    assert result.exit_code == 2 and "none.pth: checkpoint file does not exist" in result.output
 
 
 def test_cli_evaluates_the_shipped_model_beside_the_baselines(dataset_dir):

@@ -8,116 +8,30 @@ the wall time of each stage. It never knows the robot's metric pose: only the ma
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from egonav.config import AgentConfig, preset, require_implemented
 from egonav.geometry import CameraMount, PinholeCamera, Pose2D
-from egonav.localization import PathTracker, Recovery, RecoveryPhase, SequenceLocalizer, TrackStep, views_along
+from egonav.localization import TRACKERS, Recovery, SequenceLocalizer, TrackStep, views_along
 from egonav.observation import Command, Observation
-from egonav.perception import PerceptionConfig
+from egonav.perception import make_segmenter
+from egonav.perception.base import Segmenter
 from egonav.perception.birdseye import birdseye_grid
 from egonav.planner.direct import pd_command
-from egonav.planner.falco import FalcoPlanner, PlannerParams, PlanResult, obstacle_cloud
+from egonav.planner.falco import FalcoPlanner, obstacle_cloud
 from egonav.planner.follower import PathFollower
 from egonav.planner.modulation import default_params, modulate
-from egonav.prediction.base import SubgoalQuery, WaypointPrediction, WaypointPredictor
-from egonav.refinement import RefinementResult, refine_waypoint
+from egonav.prediction import make_predictor
+from egonav.prediction.base import SubgoalQuery, WaypointPredictor
+from egonav.refinement import refine_waypoint
 from egonav.topomap import TopoMap
-from egonav.vpr import make_backend
+from egonav.trace import Phase, StepTrace
+from egonav.vpr import make_descriptor
+from egonav.vpr.base import DescriptorBackend
 from egonav.vpr.matching import NodeDescriptors
 
-__all__ = ["EgoNavAgent", "StepTrace", "make_predictor", "make_segmenter"]
-
-STAGES = ("localization", "prediction", "perception", "refinement", "planning")
-TURN_SPEED_MPS, TURN_RATE_RADPS = 0.05, 0.2  # a command slower and turning faster than this is an in-place turn
-CREEP_PROBE_M = 0.6  # recovery creeps forward only while a straight path this long is free
-COMPASS_RANGE_RAD = 0.3  # the weight-free predictor's visual compass is trusted for turns up to this
-GNM_RADIUS = 4  # GNM deployment's --radius
-ARRIVAL_DEPTH_M = 0.25  # at the goal node, drive on while the view is this much deeper than the goal view
-ARRIVAL_CYCLES = 25
-STUCK_CYCLES = 25  # the agent gives up after this many consecutive cycles with every path blocked (5 s)
-
-
-@dataclass(frozen=True, eq=False)
-class StepTrace:
-    """Everything one cycle computed. ``stage_ms`` holds the wall time of each stage that ran."""
-
-    time_s: float
-    phase: str
-    command: Command
-    track: TrackStep | None = None
-    subgoal_node: int | None = None
-    prediction: WaypointPrediction | None = None
-    refinement: RefinementResult | None = None
-    params: PlannerParams | None = None
-    g_c: float = 0.0
-    g_delta: float = 0.0
-    plan: PlanResult | None = None
-    stage_ms: dict = field(default_factory=dict)
-    done: bool = False
-    stop_reason: str | None = None
-
-
-def make_predictor(spec: str, config: AgentConfig, camera: PinholeCamera | None = None) -> WaypointPredictor:
-    """'default' (the configuration's ``prediction.predictor`` and ``checkpoint``), 'map-poses'
-    (weight-free), 'gnm-sim' (the shipped simulator-trained GNM), 'gnm:PATH' (official or own
-    checkpoint) or 'gnm-onnx:PATH'."""
-    if spec == "default":
-        chosen = config.prediction.predictor
-        if chosen == "gnm":
-            if not config.prediction.checkpoint:
-                raise ValueError("prediction.predictor 'gnm' needs prediction.checkpoint (a GNM .pth)")
-            spec = f"gnm:{config.prediction.checkpoint}"
-        else:
-            spec = chosen
-    if spec == "map-poses":
-        from egonav.prediction.map_poses import MapPosePredictor
-
-        return MapPosePredictor(camera.fx if camera is not None else None)
-    if spec == "gnm-sim":
-        from egonav.prediction.gnm_sim import gnm_sim_predictor
-
-        return gnm_sim_predictor(config.prediction)
-    kind, _, path = spec.partition(":")
-    if kind == "gnm" and path:
-        from egonav.prediction.gnm import GnmPredictor
-
-        return GnmPredictor.from_checkpoint(path, config.prediction)
-    if kind == "gnm-onnx" and path:
-        from egonav.prediction.onnx_gnm import onnx_predictor
-
-        return onnx_predictor(path, config.prediction)
-    raise ValueError(f"unknown predictor {spec!r}; allowed: default, map-poses, gnm-sim, gnm:PATH, gnm-onnx:PATH")
-
-
-def make_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: CameraMount):
-    if config.segmenter == "ground-plane":
-        from egonav.perception.ground_plane import GroundPlaneSegmenter
-
-        return GroundPlaneSegmenter(camera, mount, config)
-    if config.segmenter == "sim-labels":
-        from egonav.perception.sim_labels import SimLabelSegmenter
-
-        return SimLabelSegmenter()
-    if config.segmenter in ("onnx", "dformerv2"):
-        if not config.checkpoint:
-            raise ValueError(f"the {config.segmenter} segmenter needs perception.checkpoint (a model file)")
-        try:
-            classes = [int(c) for c in config.traversable_classes.split(",") if c.strip()]
-        except ValueError:
-            raise ValueError(f"perception.traversable_classes must be comma-separated integers, "
-                             f"got {config.traversable_classes!r}") from None
-        if config.segmenter == "onnx":
-            from egonav.perception.onnx_segmenter import OnnxSegmenter
-
-            return OnnxSegmenter(config.checkpoint, classes)
-        from egonav.perception.dformerv2_segmenter import DFormerV2Segmenter
-
-        return DFormerV2Segmenter.from_file(config.checkpoint, (config.learned_input_height, config.learned_input_width),
-                                            classes)
-    raise ValueError(f"unknown segmenter {config.segmenter!r}")
+__all__ = ["EgoNavAgent"]
 
 
 def _central_depth(depth: np.ndarray) -> float:
@@ -132,15 +46,20 @@ class EgoNavAgent:
     """One agent = one configuration (a preset or any AgentConfig) and its stages."""
 
     def __init__(self, config: AgentConfig, camera: PinholeCamera, mount: CameraMount, *,
-                 predictor: WaypointPredictor | None = None, segmenter=None, control_period_s: float = 0.2) -> None:
+                 descriptor: DescriptorBackend | None = None, predictor: WaypointPredictor | None = None,
+                 segmenter: Segmenter | None = None, control_period_s: float = 0.2) -> None:
+        """Build the stages ``config`` selects (from the registries) unless they are given built; one agent
+        serves any number of episodes (:meth:`reset` starts one)."""
         require_implemented(config)
         self.config, self.camera, self.mount = config, camera, mount
         self.dt = control_period_s
-        self.vpr = make_backend(config.vpr.backend, config.vpr.checkpoint)
-        self.predictor = predictor or make_predictor("default", config, camera)
+        self.vpr = descriptor or make_descriptor(config.vpr)
+        self.predictor = predictor or make_predictor(config.prediction, camera)
         self.segmenter = segmenter or make_segmenter(config.perception, camera, mount)
         self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
         self.follower = PathFollower(config.planner, control_period_s)
+        self._stuck_cycles = round(config.planner.stuck_timeout_s / control_period_s)
+        self._arrival_limit_cycles = round(config.localization.arrival_timeout_s / control_period_s)
         self.topomap: TopoMap | None = None
 
     @classmethod
@@ -158,10 +77,11 @@ class EgoNavAgent:
         self.nodes = NodeDescriptors(topomap, self.vpr.name, self.vpr.dim)
         self.localizer = SequenceLocalizer(topomap, self.nodes, self.config.localization)
         self.recovery = Recovery(self.localizer, self.config.localization, control_period_s=self.dt)
-        self.tracker: PathTracker | None = None
+        self.tracker = None
         if start_node is not None:
             self._replan(int(start_node))
         self.predictor.reset()
+        self.segmenter.reset()
         self.planner.reset()
         self.follower.reset()
         self._last_command, self._last_track, self._turned_rad = Command.stop(), None, 0.0
@@ -171,12 +91,7 @@ class EgoNavAgent:
     def _replan(self, node: int) -> None:
         path = self.topomap.shortest_path(node, self.goal, weight="hops")
         loc = self.config.localization
-        if loc.retrieval == "sequential":
-            # GNM's own retrieval: the closest node within ±4 of the last one, the next node as subgoal,
-            # no filtering. Closeness is VPR similarity (the official code uses GNM's temporal distance).
-            loc = loc.replace(window_behind_nodes=GNM_RADIUS, window_ahead_nodes=GNM_RADIUS, lookahead_nodes=1,
-                              filtering=False, recovery=False)
-        self.tracker = PathTracker(path, self.nodes, loc, path_views=views_along(self.topomap, path))
+        self.tracker = TRACKERS.make(loc.tracker, path, self.nodes, loc, path_views=views_along(self.topomap, path))
 
     # --------------------------------------------------------------------------------------- step
     def step(self, obs: Observation) -> tuple[Command, StepTrace]:
@@ -187,7 +102,7 @@ class EgoNavAgent:
         descriptor = self.vpr.describe([obs.rgb])[0]
         if self.tracker is None:
             self._replan(self.localizer.match(descriptor[None]).node)
-        if self.recovery.phase is not RecoveryPhase.TRACKING:
+        if self.recovery.phase is not Phase.TRACKING:
             return self._recovering(descriptor, obs, ms, t0)
         if self._turning_in_place() and self._last_track is not None:
             # views turned away from the route say nothing about progress along it: keep the match and
@@ -208,11 +123,11 @@ class EgoNavAgent:
         command, trace_parts = self._navigate(obs, track, ms)
         plan = trace_parts.get("plan")
         self._blocked_cycles = self._blocked_cycles + 1 if plan is not None and plan.status == "blocked" else 0
-        if self._blocked_cycles > STUCK_CYCLES:
+        if self._blocked_cycles > self._stuck_cycles:
             return self._finish(obs, Command.stop(), ms, "stuck: every path blocked", track)
         self.recovery.record(command)
         self._last_command = command
-        return command, StepTrace(obs.time_s, RecoveryPhase.TRACKING.value, command, track, stage_ms=ms, **trace_parts)
+        return command, StepTrace(obs.time_s, Phase.TRACKING, command, track, stage_ms=ms, **trace_parts)
 
     def _poses(self, track: TrackStep) -> tuple[Pose2D, Pose2D, int]:
         """The robot's assumed pose (the matched node's position with the heading of the view that matched,
@@ -228,26 +143,27 @@ class EgoNavAgent:
 
     def _goal_still_ahead(self, obs: Observation, track: TrackStep) -> bool:
         """The distance test at the goal node: keep going while the view's central depth exceeds the goal
-        view's by more than ARRIVAL_DEPTH_M (for at most ARRIVAL_CYCLES cycles; no depth, no test)."""
+        view's by more than ``arrival_depth_margin_m`` (for at most ``arrival_timeout_s``; no depth, no test)."""
+        loc = self.config.localization
         goal_depth = self.topomap.views[track.matched_view].depth
         self._arrival_cycles += 1
-        if goal_depth is None or self._arrival_cycles > ARRIVAL_CYCLES:
+        if goal_depth is None or self._arrival_cycles > self._arrival_limit_cycles:
             return False
         here, there = _central_depth(obs.depth), _central_depth(goal_depth)
-        return bool(np.isfinite(here) and np.isfinite(there) and here - there > ARRIVAL_DEPTH_M)
+        return bool(np.isfinite(here) and np.isfinite(there) and here - there > loc.arrival_depth_margin_m)
 
     def _turning_in_place(self) -> bool:
-        c = self._last_command
-        return abs(c.v_mps) < TURN_SPEED_MPS and abs(c.omega_radps) > TURN_RATE_RADPS
+        c, loc = self._last_command, self.config.localization
+        return abs(c.v_mps) < loc.turn_max_speed_mps and abs(c.omega_radps) > loc.turn_min_rate_radps
 
     def _recovering(self, descriptor, obs, ms, t0, track=None) -> tuple[Command, StepTrace]:
         result = self.recovery.step(descriptor)
-        if result.command == Recovery.CREEP and not self._way_ahead_free(obs):
+        if result.command == self.recovery.creep and not self._way_ahead_free(obs):
             result = self.recovery.abandon()
-            if self.recovery.phase is RecoveryPhase.BACKTRACKING:  # nothing left to replay: relocalize now
+            if self.recovery.phase is Phase.BACKTRACKING:  # nothing left to replay: relocalize now
                 result = self.recovery.step(descriptor)
         ms["localization"] = 1e3 * (time.perf_counter() - t0)
-        if result.phase is RecoveryPhase.FAILED:
+        if result.phase is Phase.FAILED:
             return self._finish(obs, Command.stop(), ms, "recovery failed: localization lost", track)
         if result.relocalized_node is not None:
             self._replan(result.relocalized_node)
@@ -256,16 +172,17 @@ class EgoNavAgent:
         self.follower.v = command.v_mps
         self._last_command = command
         self._last_track = None
-        return command, StepTrace(obs.time_s, result.phase.value, command, track, stage_ms=ms)
+        return command, StepTrace(obs.time_s, result.phase, command, track, stage_ms=ms)
 
     def _way_ahead_free(self, obs: Observation) -> bool:
         cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, self.config.planner)
-        probe = self.planner.plan(cloud, np.array([CREEP_PROBE_M, 0.0]), default_params(self.config.planner))
+        probe = self.planner.plan(cloud, np.array([self.config.localization.creep_probe_m, 0.0]),
+                                  default_params(self.config.planner))
         self.planner.reset()
         return probe.status == "path"
 
     def _finish(self, obs, command, ms, reason, track) -> tuple[Command, StepTrace]:
-        return command, StepTrace(obs.time_s, self.recovery.phase.value, command, track, stage_ms=ms, done=True,
+        return command, StepTrace(obs.time_s, self.recovery.phase, command, track, stage_ms=ms, done=True,
                                   stop_reason=reason)
 
     def _navigate(self, obs: Observation, track: TrackStep, ms: dict) -> tuple[Command, dict]:
@@ -274,7 +191,7 @@ class EgoNavAgent:
         matched, subgoal, subgoal_view = self._poses(track)
         self.predictor.push(obs.rgb, obs.time_s)
         # within the compass's range the matched image tells the heading; beyond it the commanded turn does
-        compass = abs(self._turned_rad) < COMPASS_RANGE_RAD
+        compass = abs(self._turned_rad) < c.prediction.compass_range_rad
         if compass:
             matched = Pose2D(matched.x, matched.y, matched.yaw - self._turned_rad)
         query = SubgoalQuery(self.topomap.views[subgoal_view].rgb, matched, subgoal,
@@ -284,9 +201,7 @@ class EgoNavAgent:
         waypoint, refinement = prediction.waypoint, None
         if c.refinement.enabled:
             t = time.perf_counter()
-            if hasattr(self.segmenter, "set_labels"):
-                self.segmenter.set_labels(obs.labels)
-            segmentation = self.segmenter.segment(obs.rgb, obs.depth)
+            segmentation = self.segmenter.segment(obs.rgb, obs.depth, labels=obs.labels)
             grid = birdseye_grid(segmentation, obs.depth, obs.camera, obs.mount, c.perception)
             ms["perception"] = 1e3 * (time.perf_counter() - t)
             t = time.perf_counter()
@@ -295,6 +210,8 @@ class EgoNavAgent:
             ms["refinement"] = 1e3 * (time.perf_counter() - t)
         t = time.perf_counter()
         parts: dict = {"subgoal_node": track.subgoal_node, "prediction": prediction, "refinement": refinement}
+        if refinement is not None:
+            parts.update(segmentation=segmentation, grid=grid)
         if c.planner.kind == "direct":
             command = pd_command(waypoint, c.planner.speed_v0_mps, c.planner.max_yaw_rate_radps)
         else:

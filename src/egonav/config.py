@@ -8,7 +8,8 @@ overrides of the full ``egonav`` configuration.
 from __future__ import annotations
 
 import dataclasses
-import importlib
+import hashlib
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,12 +29,15 @@ from egonav.vpr import VprConfig
 __all__ = [
     "PRESETS",
     "AgentConfig",
+    "ResolvedConfig",
     "StageNotImplementedError",
+    "config_digest",
     "dump_config",
     "load_config",
     "missing_stages",
     "preset",
     "require_implemented",
+    "resolve_config",
 ]
 
 
@@ -77,8 +81,13 @@ _NO_REFINEMENT = {"refinement.enabled": False, "modulation.enabled": False}
 _FIXED_FALCO = {"modulation.enabled": False}
 _DIRECT = {"planner.kind": "direct", **_NO_REFINEMENT}
 
+# GNM's deployment: the closest node within ±4 of the last one (its --radius), the next node as subgoal, no
+# filtering. Closeness is VPR similarity (the official code uses GNM's temporal distance).
+_GNM_RETRIEVAL = {"localization.window_behind_nodes": 4, "localization.window_ahead_nodes": 4,
+                  "localization.lookahead_nodes": 1}
+
 PRESETS: dict[str, dict[str, Any]] = {
-    "gnm": {"localization.retrieval": "sequential", **_NO_FILTERING, **_DIRECT},
+    "gnm": {**_NO_FILTERING, **_GNM_RETRIEVAL, **_DIRECT},
     "placenav": {**_NO_FILTERING, **_DIRECT},
     "placenav-falco": {**_NO_FILTERING, **_NO_REFINEMENT},
     "egonav-refine": {**_NO_FILTERING, **_FIXED_FALCO},
@@ -106,107 +115,136 @@ def preset(name: str) -> AgentConfig:
     return config_from_mapping(AgentConfig, _nest(PRESETS[name]))
 
 
-def load_config(source: str | Path | Mapping[str, Any]) -> AgentConfig:
-    """Read a configuration from a YAML file (or an already parsed mapping).
-
-    The optional top-level key ``preset`` picks the base configuration; the other keys override it
-    section by section. Unknown keys, wrong types and out-of-range values raise :class:`ConfigError`.
-    """
-    if isinstance(source, Mapping):
-        data: Any = dict(source)
-    else:
-        path = Path(source)
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as err:
-            raise ConfigError("<file>", f"{path} is not valid YAML: {err}") from None
-        data = {} if data is None else data
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ConfigError("<file>", f"cannot read {path}: {err.strerror or err}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        raise ConfigError("<file>", f"{path} is not valid YAML: {err}") from None
+    data = {} if data is None else data
     if not isinstance(data, Mapping):
-        raise ConfigError("<root>", f"expected a mapping of sections, got {type(data).__name__}")
-    data = dict(data)
+        raise ConfigError("<root>", f"{path}: expected a mapping of sections, got {type(data).__name__}")
+    return dict(data)
+
+
+def _flat_keys(data: Mapping[str, Any]) -> list[str]:
+    return [f"{section}.{key}" if isinstance(values, Mapping) else str(section)
+            for section, values in data.items() for key in (values if isinstance(values, Mapping) else [None])]
+
+
+@dataclass(frozen=True)
+class ResolvedConfig:
+    """An effective configuration and where it came from: ``name`` labels it in records and tables (the
+    preset's name, the file's, or ``preset+file`` for a file on an explicitly chosen preset), ``sources`` maps each dotted key that differs from the egonav defaults'
+    origin to what set it (``preset gnm``, the file's path, ``--predictor``)."""
+
+    config: AgentConfig
+    name: str
+    sources: Mapping[str, str]
+
+    @property
+    def digest(self) -> str:
+        return config_digest(self.config)
+
+    def with_overrides(self, overrides: Mapping[str, Any], source: str) -> ResolvedConfig:
+        """Dotted-key overrides on top (e.g. the benchmark's ``--predictor``), recorded as set by ``source``."""
+        if not overrides:
+            return self
+        config = config_from_mapping(AgentConfig, _nest(overrides), base=self.config)
+        return ResolvedConfig(config, self.name, {**self.sources, **{k: source for k in overrides}})
+
+
+def resolve_config(preset_name: str | None = None, config_file: str | Path | None = None) -> ResolvedConfig:
+    """The preset (default ``egonav``) with the YAML file on top, section by section.
+
+    The file may name its base with a top-level ``preset`` key; given together with ``preset_name`` the two
+    must agree. Unknown keys, wrong types and out-of-range values raise :class:`ConfigError`.
+    """
+    data: dict[str, Any] = {}
+    explicit_preset = preset_name
+    if config_file is not None:
+        data = _read_yaml(Path(config_file))
+        in_file = data.pop("preset", None)
+        if in_file is not None and not isinstance(in_file, str):
+            raise ConfigError("preset", f"expected a preset name, got {in_file!r}; allowed: " + ", ".join(PRESETS))
+        if in_file is not None and preset_name is not None and in_file != preset_name:
+            raise ConfigError("preset", f"{config_file} sets preset {in_file!r} but --preset is {preset_name!r}")
+        preset_name = preset_name or in_file
+    base_name = preset_name or "egonav"
+    base = preset(base_name)
+    sources = {key: f"preset {base_name}" for key in PRESETS[base_name]}
+    config = config_from_mapping(AgentConfig, data, base=base)
+    if config_file is None:
+        return ResolvedConfig(config, base_name, sources)
+    sources.update({key: str(config_file) for key in _flat_keys(data)})
+    name = Path(config_file).name
+    return ResolvedConfig(config, f"{explicit_preset}+{name}" if explicit_preset else name, sources)
+
+
+def load_config(source: str | Path | Mapping[str, Any]) -> AgentConfig:
+    """A configuration from a YAML file (or an already parsed mapping) whose optional top-level ``preset``
+    key picks the base configuration; the other keys override it section by section."""
+    if not isinstance(source, Mapping):
+        return resolve_config(config_file=source).config
+    data = dict(source)
     base_name = data.pop("preset", "egonav")
     if not isinstance(base_name, str):
         raise ConfigError("preset", f"expected a preset name, got {base_name!r}; allowed: " + ", ".join(PRESETS))
     return config_from_mapping(AgentConfig, data, base=preset(base_name))
 
 
-def dump_config(config: AgentConfig) -> str:
-    """YAML text of the full configuration, each key commented with its meaning, unit and source."""
+def config_digest(config: AgentConfig) -> str:
+    """12 hex digits of SHA-256 over the configuration's canonical JSON: equal digests, equal configurations."""
+    text = json.dumps(config_to_mapping(config), sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def dump_config(config: AgentConfig, sources: Mapping[str, str] | None = None) -> str:
+    """YAML text of the full configuration, each key commented with its meaning, unit and source (what set
+    it, for the keys in ``sources``)."""
     lines: list[str] = []
     mapping = config_to_mapping(config)
+    sources = sources or {}
     for section in dataclasses.fields(config):
         lines.append(f"{section.name}:")
         stage = getattr(config, section.name)
         for f in dataclasses.fields(stage):
             scalar = yaml.safe_dump(mapping[section.name][f.name], default_flow_style=True).strip()
             scalar = scalar.removesuffix("\n...").removesuffix("...").strip()
-            lines.append(f"  {f.name}: {scalar}  # {describe_field(f)}")
+            lines.append(f"  {f.name}: {scalar}  # {describe_field(f, sources.get(f'{section.name}.{f.name}'))}")
     return "\n".join(lines) + "\n"
 
 
 class StageNotImplementedError(NotImplementedError):
-    """A configuration selects a stage or backend that this version of egonav does not have yet."""
+    """A configuration selects a registered backend that cannot be loaded here (an optional extra is missing)."""
 
 
-# (section, field, value) → "module:attribute" that implements it. A stage that a configuration selects
-# and that is absent here, or whose attribute cannot be imported, is reported as missing.
-STAGE_IMPLEMENTATIONS: dict[tuple[str, str, Any], str] = {
-    ("vpr", "backend", "hog"): "egonav.vpr.classical:HogBackend",
-    ("vpr", "backend", "thumbnail"): "egonav.vpr.classical:ThumbnailBackend",
-    ("vpr", "backend", "mixvpr"): "egonav.vpr.mixvpr:MixVprBackend",
-    ("localization", "retrieval", "window"): "egonav.localization:PathTracker",
-    ("localization", "retrieval", "sequential"): "egonav.agent:GNM_RADIUS",
-    ("localization", "recovery", True): "egonav.localization:Recovery",
-    ("prediction", "predictor", "map-poses"): "egonav.prediction.map_poses:MapPosePredictor",
-    ("prediction", "predictor", "gnm"): "egonav.prediction.gnm:GnmPredictor",
-    ("prediction", "predictor", "gnm-sim"): "egonav.prediction.gnm_sim:gnm_sim_predictor",
-    ("planner", "kind", "direct"): "egonav.planner.direct:pd_command",
-    ("perception", "segmenter", "ground-plane"): "egonav.perception.ground_plane:GroundPlaneSegmenter",
-    ("perception", "segmenter", "sim-labels"): "egonav.perception.sim_labels:SimLabelSegmenter",
-    ("perception", "segmenter", "onnx"): "egonav.perception.onnx_segmenter:OnnxSegmenter",
-    ("perception", "segmenter", "dformerv2"): "egonav.perception.dformerv2_segmenter:DFormerV2Segmenter",
-    ("refinement", "enabled", True): "egonav.refinement:refine_waypoint",
-    ("planner", "kind", "falco"): "egonav.planner.falco:FalcoPlanner",
-    ("modulation", "enabled", True): "egonav.planner.modulation:modulate",
-}
+def _stage_registries() -> list[tuple[str, str, Any]]:
+    from egonav.localization import TRACKERS
+    from egonav.perception import SEGMENTERS
+    from egonav.prediction import PREDICTORS
+    from egonav.vpr import DESCRIPTORS
 
-_STAGE_SELECTORS: list[tuple[str, str]] = [
-    ("vpr", "backend"),
-    ("localization", "retrieval"),
-    ("prediction", "predictor"),
-    ("perception", "segmenter"),
-    ("planner", "kind"),
-]
-_STAGE_SWITCHES: list[tuple[str, str, str]] = [
-    ("localization", "recovery", "recovery"),
-    ("refinement", "enabled", "refinement"),
-    ("modulation", "enabled", "modulation"),
-]
+    return [("vpr", "backend", DESCRIPTORS), ("localization", "tracker", TRACKERS),
+            ("prediction", "predictor", PREDICTORS), ("perception", "segmenter", SEGMENTERS)]
 
 
 def missing_stages(config: AgentConfig) -> list[str]:
-    """Descriptions of the stages this configuration needs that are not implemented."""
-    needed = [(s, f, getattr(getattr(config, s), f), f"{s}.{f} = {getattr(getattr(config, s), f)!r}")
-              for s, f in _STAGE_SELECTORS]
-    needed += [(s, f, True, label) for s, f, label in _STAGE_SWITCHES if getattr(getattr(config, s), f)]
+    """Descriptions of the backends this configuration selects whose code cannot be imported here."""
     missing = []
-    for section, field_name, value, label in needed:
-        target = STAGE_IMPLEMENTATIONS.get((section, field_name, value))
-        if target is None or not _importable(target):
-            missing.append(label)
+    for section, key, registry in _stage_registries():
+        name = getattr(getattr(config, section), key)
+        if not registry.available(name):
+            missing.append(f"{section}.{key} = {name!r}")
     return missing
 
 
-def _importable(target: str) -> bool:
-    module_name, _, attribute = target.partition(":")
-    try:
-        return hasattr(importlib.import_module(module_name), attribute)
-    except ImportError:
-        return False
-
-
 def require_implemented(config: AgentConfig, what: str = "this configuration") -> None:
-    """Raise :class:`StageNotImplementedError` naming every missing stage the configuration needs."""
+    """Raise :class:`StageNotImplementedError` naming every backend the configuration needs that cannot load."""
     missing = missing_stages(config)
     if missing:
-        raise StageNotImplementedError(f"{what} needs stages that this egonav does not implement yet: " + "; ".join(missing))
+        raise StageNotImplementedError(f"{what} needs backends that cannot be loaded here (install the torch or "
+                                       "onnx extra): " + "; ".join(missing))

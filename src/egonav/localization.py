@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
-from enum import Enum
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from scipy.sparse import csr_matrix, identity
@@ -20,29 +20,52 @@ from scipy.sparse.csgraph import dijkstra
 
 from egonav.observation import Command
 from egonav.params import ConfigError, StageConfig, param
+from egonav.registry import Registry
 from egonav.topomap import TopoMap
+from egonav.trace import Phase
 from egonav.vpr.matching import NodeDescriptors
 
 __all__ = [
     "LocalizationConfig",
     "PathTracker",
     "Recovery",
-    "RecoveryPhase",
     "SequenceLocalizer",
     "SequenceMatch",
+    "TRACKERS",
     "TrackStep",
+    "Tracker",
     "views_along",
 ]
+
+
+TRACKERS = Registry("tracker", "factory(path: array of node ids, nodes: NodeDescriptors, config: "
+                    "LocalizationConfig, *, path_views: list of view-id arrays) -> Tracker")
+"""Trackers along Γ by name (``localization.tracker``)."""
+
+TRACKERS.register("window", "egonav.localization:PathTracker",
+                  doc="VPR over a sliding window along Γ, the clamp m = max(m_raw, m_prev), the jump test")
+
+
+@runtime_checkable
+class Tracker(Protocol):
+    """Follows the robot along Γ (``path``, node ids) from one descriptor per cycle."""
+
+    path: np.ndarray
+
+    def step(self, descriptor: np.ndarray, advance_nodes: float = 0.0) -> TrackStep:
+        """Match the current view; ``advance_nodes`` is the commanded motion since the last cycle in node
+        spacings."""
+        ...
 
 
 @dataclass(frozen=True)
 class LocalizationConfig(StageConfig):
     """Subgoal retrieval, index filtering and recovery."""
 
-    retrieval: str = param(
-        "window", doc="'window': VPR over a sliding window along Γ (PlaceNav, EgoNav); "
-        "'sequential': GNM's own retrieval (closest node near the last one)",
-        source="DESIGN.md presets", choices=("window", "sequential"),
+    tracker: str = param(
+        "window", doc="tracker along Γ, a name of egonav.localization.TRACKERS (built in: 'window', VPR over a "
+        "sliding window with the clamp and jump test; the gnm preset narrows it to GNM's ±4 nodes)",
+        source="DESIGN.md presets", choices=TRACKERS.names,
     )
     window_behind_nodes: int = param(2, doc="nodes behind the last index searched by the window matcher",
                                      source="PlaceNav window radius 2", lo=0, hi=100)
@@ -82,6 +105,22 @@ class LocalizationConfig(StageConfig):
     max_sequence_keyframes: int = param(10, doc="keyframes are added up to this many while the match is ambiguous",
                                         source="SeqLoc design (5 → 10 → 20); our cap: 10, i.e. ≤ 1.25 m of creeping",
                                         lo=1, hi=200)
+
+    turn_max_speed_mps: float = param(
+        0.05, doc="a command slower than this that also turns faster than turn_min_rate_radps is an in-place turn "
+        "(the match is held: views turned away from Γ say nothing about progress along it)", unit="m/s",
+        source="our choice", lo=0.0, hi=1.0)
+    turn_min_rate_radps: float = param(0.2, doc="see turn_max_speed_mps", unit="rad/s", source="our choice",
+                                       lo=0.0, hi=10.0)
+    arrival_depth_margin_m: float = param(
+        0.25, doc="at the goal node, drive on while the central depth of the view exceeds the goal view's by more "
+        "than this (the paper's distance test where depth allows)", unit="m", source="our choice", lo=0.0, hi=10.0)
+    arrival_timeout_s: float = param(5.0, doc="the depth test at the goal node is given up after this long",
+                                     unit="s", source="our choice (25 cycles at 5 Hz)", lo=0.0, hi=600.0)
+    creep_speed_mps: float = param(0.1, doc="forward speed while recovery collects more keyframes", unit="m/s",
+                                   source="our choice (half of V0)", lo=0.0, lo_open=True, hi=1.0)
+    creep_probe_m: float = param(0.6, doc="recovery creeps forward only while a straight path this long is free",
+                                 unit="m", source="our choice", lo=0.0, lo_open=True, hi=5.0)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -135,7 +174,7 @@ class PathTracker:
     """Window matching along Γ with the paper's clamp and jump detection. With ``path_views`` a node is
     matched only by its views recorded facing along Γ (see :func:`views_along`)."""
 
-    def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, start_index: int = 0,
+    def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, start_index: int = 0, *,
                  path_views: list[np.ndarray] | None = None) -> None:
         path = np.asarray(path, dtype=np.int64)
         if path.ndim != 1 or len(path) == 0:
@@ -260,19 +299,12 @@ class SequenceLocalizer:
 # ------------------------------------------------------------------------------------------- recovery
 
 
-class RecoveryPhase(Enum):
-    TRACKING = "tracking"
-    BACKTRACKING = "backtracking"
-    RELOCALIZING = "relocalizing"
-    FAILED = "failed"
-
-
 @dataclass(frozen=True)
 class RecoveryStep:
     """What the recovery machine wants this cycle: a command to execute (None: none of its own), and
     the node it relocalized to (set once, when relocalization succeeds)."""
 
-    phase: RecoveryPhase
+    phase: Phase
     command: Command | None
     relocalized_node: int | None = None
     match: SequenceMatch | None = None
@@ -293,12 +325,11 @@ TRACKING with
     phase is FAILED and the agent stops.
     """
 
-    CREEP = Command(0.1, 0.0)
-
     def __init__(self, localizer: SequenceLocalizer, config: LocalizationConfig, *, control_period_s: float) -> None:
         self.localizer, self.config = localizer, config
+        self.creep = Command(config.creep_speed_mps, 0.0)
         self.dt, self.spacing = control_period_s, config.keyframe_spacing_m
-        self.phase = RecoveryPhase.TRACKING
+        self.phase = Phase.TRACKING
         self.tries = 0
         self._buffer: deque[Command] = deque(maxlen=max(config.backtrack_steps, 1))
         self._keyframes: list[np.ndarray] = []
@@ -308,7 +339,7 @@ TRACKING with
 
     def record(self, command: Command) -> None:
         """Remember a command executed while tracking."""
-        if self.phase is RecoveryPhase.TRACKING and self.config.backtrack_steps > 0:
+        if self.phase is Phase.TRACKING and self.config.backtrack_steps > 0:
             self._buffer.append(command)
 
     def start(self, last_node: int | None = None) -> None:
@@ -317,44 +348,44 @@ TRACKING with
         if last_node is not None:
             self._prior = self.localizer.nodes_within(last_node, self.config.recovery_radius_hops)
         if self.tries >= self.config.max_recovery_tries:
-            self.phase = RecoveryPhase.FAILED
+            self.phase = Phase.FAILED
             return
         self.tries += 1
-        self.phase = RecoveryPhase.BACKTRACKING
+        self.phase = Phase.BACKTRACKING
         self._keyframes, self._travel, self._target = [], 0.0, self.config.sequence_keyframes
 
     def abandon(self) -> RecoveryStep:
         """The current try cannot go on (the way ahead is blocked): begin the next try, or fail."""
-        self.phase = RecoveryPhase.TRACKING
+        self.phase = Phase.TRACKING
         self.start()
         return RecoveryStep(self.phase, Command.stop())
 
     def step(self, descriptor: np.ndarray) -> RecoveryStep:
         """Advance the machine with the current view's descriptor."""
-        if self.phase in (RecoveryPhase.TRACKING, RecoveryPhase.FAILED):
-            return RecoveryStep(self.phase, Command.stop() if self.phase is RecoveryPhase.FAILED else None)
+        if self.phase in (Phase.TRACKING, Phase.FAILED):
+            return RecoveryStep(self.phase, Command.stop() if self.phase is Phase.FAILED else None)
         if not self._keyframes or self._travel >= self.spacing:
             self._keyframes.append(np.asarray(descriptor, dtype=np.float32))
             self._travel = 0.0
-        if self.phase is RecoveryPhase.BACKTRACKING:
+        if self.phase is Phase.BACKTRACKING:
             if self._buffer:
                 cmd = self._buffer.pop()
                 self._travel += abs(cmd.v_mps) * self.dt
                 return RecoveryStep(self.phase, Command(-cmd.v_mps, -cmd.omega_radps))
-            self.phase = RecoveryPhase.RELOCALIZING
+            self.phase = Phase.RELOCALIZING
         if len(self._keyframes) >= min(self._target, self.config.max_sequence_keyframes):
             match = self.localizer.match(np.stack(self._keyframes), self._prior)
             settled = self._prior is not None and len(self._keyframes) >= self.config.max_sequence_keyframes
             if match.accepted or settled:  # near the last trusted match, the best of a full sequence is kept
-                self.phase = RecoveryPhase.TRACKING
+                self.phase = Phase.TRACKING
                 self.tries = 0  # the tries count within one recovery
                 self._buffer.clear()
                 return RecoveryStep(self.phase, Command.stop(), match.node, match)
             if len(self._keyframes) >= self.config.max_sequence_keyframes:
                 # this try ended ambiguous: begin the next one, or fail when the tries are used up
-                self.phase = RecoveryPhase.TRACKING
+                self.phase = Phase.TRACKING
                 self.start()
                 return RecoveryStep(self.phase, Command.stop(), None, match)
             self._target = min(2 * self._target, self.config.max_sequence_keyframes)
-        self._travel += abs(self.CREEP.v_mps) * self.dt
-        return RecoveryStep(self.phase, self.CREEP)
+        self._travel += abs(self.creep.v_mps) * self.dt
+        return RecoveryStep(self.phase, self.creep)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
+from egonav.files import atomic_path
+
 __all__ = ["export_onnx", "ort_session"]
 
 
@@ -16,19 +18,16 @@ def export_onnx(module, inputs: tuple, path: str | Path, input_names: list[str],
     import torch
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with warnings.catch_warnings():
+    with atomic_path(path) as tmp, warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=DeprecationWarning, module="torch.onnx")
         warnings.filterwarnings("ignore", message=".*legacy TorchScript-based ONNX export.*")
         torch.onnx.export(module.eval(), inputs, str(tmp), input_names=input_names, output_names=output_names,
                           opset_version=opset, dynamo=False, dynamic_axes=dynamic_axes)
-    if metadata:
-        model = onnx.load(str(tmp))
-        for key, value in metadata.items():
-            model.metadata_props.add(key=key, value=str(value))
-        onnx.save(model, str(tmp))
-    tmp.replace(path)
+        if metadata:
+            model = onnx.load(str(tmp))
+            for key, value in metadata.items():
+                model.metadata_props.add(key=key, value=str(value))
+            onnx.save(model, str(tmp))
     return path
 
 

@@ -10,10 +10,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import typing
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
-__all__ = ["ConfigError", "StageConfig", "config_from_mapping", "config_to_mapping", "describe_field", "param"]
+__all__ = ["ConfigError", "StageConfig", "choices_of", "config_from_mapping", "config_to_mapping", "describe_field", "param"]
 
 C = TypeVar("C", bound="StageConfig")
 
@@ -39,16 +39,23 @@ def param(
     lo: float | None = None,
     hi: float | None = None,
     lo_open: bool = False,
-    choices: tuple[str, ...] | None = None,
+    choices: tuple[str, ...] | Callable[[], tuple[str, ...]] | None = None,
 ) -> Any:
-    """A config field with its documentation, unit, source and allowed range or choices."""
+    """A config field with its documentation, unit, source and allowed range or choices (a tuple, or a
+    callable such as a registry's ``names`` when the choices grow at run time)."""
     meta = {"doc": doc, "source": source, "unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices}
     return dataclasses.field(default=default, metadata=meta)
 
 
+def choices_of(meta: Mapping[str, Any]) -> tuple[str, ...] | None:
+    """The allowed values of a field with choices (resolved now when they come from a registry)."""
+    choices = meta.get("choices")
+    return tuple(choices()) if callable(choices) else choices
+
+
 def _allowed(meta: Mapping[str, Any], type_name: str) -> str:
-    if meta.get("choices"):
-        return "one of " + ", ".join(repr(c) for c in meta["choices"])
+    if choices_of(meta):
+        return "one of " + ", ".join(repr(c) for c in choices_of(meta))
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is None and hi is None:
         return f"any {type_name}"
@@ -80,7 +87,7 @@ def _check_value(name: str, value: Any, expected: Any, meta: Mapping[str, Any]) 
     elif expected is str:
         if not isinstance(value, str):
             raise ConfigError(name, f"expected a string, got {value!r}; allowed: {allowed}")
-        if meta.get("choices") and value not in meta["choices"]:
+        if choices_of(meta) and value not in choices_of(meta):
             raise ConfigError(name, f"got {value!r}; allowed: {allowed}")
         return value
     else:  # pragma: no cover - a programming error in a config class, not user input
@@ -148,10 +155,13 @@ def config_to_mapping(config: StageConfig) -> dict[str, Any]:
     return out
 
 
-def describe_field(f: dataclasses.Field) -> str:
-    """One line: documentation, unit, allowed values and source of a field."""
+def describe_field(f: dataclasses.Field, set_by: str | None = None) -> str:
+    """One line: documentation, unit and source of a field; with ``set_by`` (what overrode the default), that
+    is the source, followed by the default and its own source."""
     meta = f.metadata
     if not meta:
         return ""
     unit = f" [{meta['unit']}]" if meta.get("unit") else ""
-    return f"{meta['doc']}{unit}; source: {meta['source']}"
+    if set_by is None:
+        return f"{meta['doc']}{unit}; source: {meta['source']}"
+    return f"{meta['doc']}{unit}; source: {set_by} (default {f.default!r}: {meta['source']})"

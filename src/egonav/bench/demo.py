@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from egonav.agent import STAGES
 from egonav.bench.report import write_reports
 from egonav.bench.runner import EpisodeSpec, RunOptions, simulate
-from egonav.perception.birdseye import birdseye_grid
+from egonav.config import require_implemented, resolve_config
+from egonav.trace import STAGES
 from egonav.viz.debug_panel import save_debug_panel
 from egonav.viz.movie import save_gif
 from egonav.viz.refinement_panel import save_refinement_panel
@@ -24,15 +24,20 @@ PANELS = 4
 MOVIE_EVERY = 2  # every second camera frame goes into the GIF
 
 
-def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], None] = print,
-             predictor: str = "gnm-sim") -> dict:
-    """Run the demo episode; write figures and tables to ``out_dir``; return the episode's record."""
+def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str], None] = print,
+             predictor: str = "gnm-sim", config_file: Path | None = None) -> dict:
+    """Run the demo episode with a preset (default ``egonav``) and/or a configuration file on top; write
+    figures and tables to ``out_dir``; return the episode's record."""
     started = time.perf_counter()
-    out_dir.mkdir(parents=True, exist_ok=True)
     options = RunOptions(predictor=predictor, cache_dir=str(out_dir / "cache"))
+    resolved = resolve_config(preset_name, config_file)
+    spec = EpisodeSpec(resolved.name, DEMO_LEVEL, DEMO_SEED, resolved.config)
+    resolved = spec.resolved(options)
+    require_implemented(resolved.config, f"the demo's configuration {resolved.name}")  # before the scene is built
+    out_dir.mkdir(parents=True, exist_ok=True)
     robot = options.robot
-    echo(f"building the scene, collecting its map and running {preset_name} with predictor {predictor} "
-         f"(level {DEMO_LEVEL}, seed {DEMO_SEED}) ...")
+    echo(f"building the scene, collecting its map and running {resolved.name} (config {resolved.digest}) with "
+         f"predictor {resolved.config.prediction.predictor} (level {DEMO_LEVEL}, seed {DEMO_SEED}) ...")
     traces, frames, movie = [], [], []
 
     def collect(obs, trace) -> None:
@@ -42,26 +47,23 @@ def run_demo(out_dir: Path, preset_name: str = "egonav", echo: Callable[[str], N
         if len(traces) % MOVIE_EVERY == 1:
             movie.append(obs.rgb)
 
-    run = simulate(EpisodeSpec(preset_name, DEMO_LEVEL, DEMO_SEED), options, on_step=collect)
-    record, episode, world, agent = run.record, run.episode, run.world, run.agent
+    run = simulate(spec, options, on_step=collect)
+    record, episode, world = run.record, run.episode, run.world
     echo(f"scene {episode.scene_name}: {world.topomap.num_nodes} map nodes; start node {episode.start_node} → goal "
          f"node {episode.goal_node}, geodesic {episode.geodesic_m:.1f} m, route on the map {episode.map_path_m:.1f} m")
     outcome = "success" if record["success"] else record["stop_reason"]
     save_trajectory_plot(out_dir / "trajectory.png", world.scene, world.free, world.topomap,
                          np.array(record["route"], dtype=int), np.array(record["trajectory"]),
                          np.array(record["collision_xy"]).reshape(-1, 2), np.array(episode.goal_xy),
-                         f"{preset_name} · {episode.scene_name} · {outcome}, SPL {record['spl']:.2f}")
+                         f"{resolved.name} · {episode.scene_name} · {outcome}, SPL {record['spl']:.2f}")
     save_gif(out_dir / "episode.gif", movie, fps=robot.control_rate_hz / MOVIE_EVERY)
-    config = agent.config
     for k, (index, frame) in enumerate(frames[:: max(1, len(frames) // PANELS)][:PANELS]):
         trace = traces[index]
         subgoal_rgb = world.topomap.views[world.topomap.views_of(trace.subgoal_node)[0]].rgb
         save_debug_panel(out_dir / f"step{k}_debug.png", frame.rgb, frame.depth, subgoal_rgb, robot.camera(),
                          robot.mount(), trace)
-        segmentation = agent.segmenter.segment(frame.rgb, frame.depth)
-        grid = birdseye_grid(segmentation, frame.depth, robot.camera(), robot.mount(), config.perception)
-        save_refinement_panel(out_dir / f"step{k}_refinement.png", frame.rgb, segmentation, grid, trace.refinement,
-                              f"t = {trace.time_s:.1f} s")
+        save_refinement_panel(out_dir / f"step{k}_refinement.png", frame.rgb, trace.segmentation, trace.grid,
+                              trace.refinement, f"t = {trace.time_s:.1f} s")
     write_reports([record], out_dir)
     echo(f"episode: {'SUCCESS' if record['success'] else 'FAILURE'} ({record['stop_reason']}); final distance "
          f"{record['final_distance_m']:.2f} m; driven {record['path_length_m']:.1f} m in {record['steps']} steps; "

@@ -7,39 +7,20 @@ the success radius the results were judged with.
 from __future__ import annotations
 
 import csv
-import math
 from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
-from egonav.agent import STAGES
+from egonav.bench.metrics import summarise
+from egonav.trace import STAGES
 
-__all__ = ["sr_interval", "summarise", "write_reports"]
+__all__ = ["write_reports"]
 
 LEVEL_ORDER = ("short", "medium", "long")
 LEVEL_NAMES = {"short": "< 10 m", "medium": "10–20 m", "long": "> 20 m"}
 PROGRESSIVE = ("placenav", "placenav-falco", "egonav-refine", "egonav-adaptive", "egonav")
 ENERGY = ("egonav", "egonav-no-safe", "egonav-no-coher", "egonav-no-prior")
-
-
-def sr_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """95 % Wilson score interval of a success rate."""
-    if n == 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
-def summarise(records: list[dict]) -> dict:
-    """n, SR (%), its 95 % interval (%), SPL (%) of a group of records."""
-    n = len(records)
-    wins = sum(r["success"] for r in records)
-    lo, hi = sr_interval(wins, n)
-    return {"n": n, "sr": 100.0 * wins / n if n else math.nan, "sr_lo": 100 * lo, "sr_hi": 100 * hi,
-            "spl": 100.0 * float(np.mean([r["spl"] for r in records])) if n else math.nan}
 
 
 def _cell(s: dict) -> str:

@@ -19,17 +19,20 @@ from pathlib import Path
 
 import numpy as np
 
-from egonav.agent import STAGES, EgoNavAgent, StepTrace, make_predictor
+from egonav.agent import EgoNavAgent
+from egonav.bench.metrics import is_success, spl
 from egonav.bench.world import World, load_world
-from egonav.config import preset
+from egonav.config import AgentConfig, ResolvedConfig, config_digest, resolve_config
 from egonav.observation import Observation
+from egonav.prediction import predictor_overrides
 from egonav.sim.env import NavigationEnv
 from egonav.sim.episodes import EVAL_SCENES, Episode, sample_episode, scene_order
 from egonav.sim.render import Lighting
 from egonav.sim.robot import RobotConfig
-from egonav.vpr import make_backend
+from egonav.trace import STAGES, Phase, StepTrace
+from egonav.vpr.base import DescriptorBackend
 
-__all__ = ["EpisodeRun", "EpisodeSpec", "RunOptions", "episode_key", "read_results", "run_benchmark", "run_episode",
+__all__ = ["EpisodeRun", "EpisodeSpec", "RunOptions", "episode_key", "episode_specs", "read_results", "run_benchmark", "run_episode",
            "simulate"]
 
 DYNAMIC_PEOPLE = 2
@@ -37,9 +40,18 @@ DYNAMIC_PEOPLE = 2
 
 @dataclass(frozen=True)
 class EpisodeSpec:
+    """One episode of one configuration: ``preset`` names it in records and tables (a preset's name, or a
+    configuration file's); ``config`` is the configuration itself (None: the preset of that name)."""
+
     preset: str
     level: str
     seed: int
+    config: AgentConfig | None = None
+
+    def resolved(self, options: RunOptions) -> ResolvedConfig:
+        """The configuration the episode runs, with the options' ``--predictor`` on top."""
+        base = ResolvedConfig(self.config, self.preset, {}) if self.config is not None else resolve_config(self.preset)
+        return base.with_overrides(predictor_overrides(options.predictor), "--predictor")
 
 
 @dataclass(frozen=True)
@@ -53,16 +65,54 @@ class RunOptions:
     keep_trajectory: bool = True
     robot: RobotConfig = field(default_factory=RobotConfig)
 
+    def __post_init__(self) -> None:
+        if not self.success_radius_m > 0:
+            raise ValueError(f"the success radius must be > 0 m, got {self.success_radius_m}")
+        predictor_overrides(self.predictor)  # an unknown predictor fails here, before any episode
+
+
+def episode_specs(presets: list[str | None], levels: list[str], episodes: int, seeds: list[int] | None = None,
+                  config_file: str | Path | None = None) -> list[EpisodeSpec]:
+    """Every (configuration, level, seed) of a benchmark: each preset (None: the file's own base) with the
+    configuration file on top, the first ``episodes`` seeds of ``seeds`` (default: the published list)."""
+    from egonav.sim.episodes import LEVELS, PUBLISHED_SEEDS
+
+    if not presets or not levels:
+        raise ValueError("a benchmark needs at least one preset (or --config) and one level")
+    for level in levels:
+        if level not in LEVELS:
+            raise ValueError(f"unknown level {level!r}; allowed: {', '.join(LEVELS)}")
+    if seeds is not None and len(set(seeds)) != len(seeds):
+        raise ValueError(f"duplicate episode seeds in {seeds}")
+    if len(set(presets)) != len(presets) or len(set(levels)) != len(levels):
+        raise ValueError("each preset and level may be given once")
+    specs = []
+    for name in presets:
+        resolved = resolve_config(name, config_file)
+        specs += [EpisodeSpec(resolved.name, level, seed, resolved.config)
+                  for level in levels for seed in (seeds or list(PUBLISHED_SEEDS[level]))[:episodes]]
+    return specs
+
 
 def episode_key(record: dict) -> tuple:
-    return (record["preset"], record["predictor"], record["level"], record["seed"], record["dynamic"],
-            record["lighting_shift"])
+    """What makes two records the same episode (``config_hash`` is None in records written before it was kept)."""
+    return (record["preset"], record.get("config_hash"), record["predictor"], record["level"], record["seed"],
+            record["dynamic"], record["lighting_shift"])
 
 
 _WORLDS: dict[tuple, World] = {}
+_AGENTS: dict[tuple, EgoNavAgent] = {}
 
 
-def _world(family: str, seed: int, options: RunOptions, backend) -> World:
+def _agent(config: AgentConfig, robot: RobotConfig) -> EgoNavAgent:
+    """This process's agent of ``config``: built (weights loaded) once, reset for every episode."""
+    key = (config_digest(config), robot)
+    if key not in _AGENTS:
+        _AGENTS[key] = EgoNavAgent(config, robot.camera(), robot.mount(), control_period_s=1.0 / robot.control_rate_hz)
+    return _AGENTS[key]
+
+
+def _world(family: str, seed: int, options: RunOptions, backend: DescriptorBackend) -> World:
     key = (family, seed, options.dynamic, options.robot, options.cache_dir)
     if key not in _WORLDS:
         cache = Path(options.cache_dir) if options.cache_dir else None
@@ -71,7 +121,7 @@ def _world(family: str, seed: int, options: RunOptions, backend) -> World:
     return _WORLDS[key]
 
 
-def find_episode(level: str, seed: int, options: RunOptions, backend) -> tuple[Episode, World]:
+def find_episode(level: str, seed: int, options: RunOptions, backend: DescriptorBackend) -> tuple[Episode, World]:
     """The episode (level, seed): the first evaluation scene, in the seed's order, with such a route."""
     for family, scene_seed in scene_order(level, seed, EVAL_SCENES):
         world = _world(family, scene_seed, options, backend)
@@ -100,29 +150,27 @@ def run_episode(spec: EpisodeSpec, options: RunOptions) -> dict:
 def simulate(spec: EpisodeSpec, options: RunOptions,
              on_step: Callable[[Observation, StepTrace], None] | None = None) -> EpisodeRun:
     """Run one episode, calling ``on_step(observation, trace)`` after every agent step."""
-    config = preset(spec.preset)
-    robot = options.robot
-    backend = make_backend(config.vpr.backend, config.vpr.checkpoint)
-    episode, world = find_episode(spec.level, spec.seed, options, backend)
+    resolved = spec.resolved(options)
+    config, robot = resolved.config, options.robot
+    agent = _agent(config, robot)
+    episode, world = find_episode(spec.level, spec.seed, options, agent.vpr)
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free,
                         lighting=Lighting.shifted() if options.lighting_shift else Lighting())
-    dt = 1.0 / robot.control_rate_hz
-    agent = EgoNavAgent(config, robot.camera(), robot.mount(), control_period_s=dt,
-                        predictor=make_predictor(options.predictor, config, robot.camera()))
+    dt = agent.dt
     agent.reset(world.topomap, episode.goal_node)
     limit = int(math.ceil((options.step_limit_factor * episode.geodesic_m / config.planner.speed_v0_mps + 20.0) / dt))
     obs = env.reset()
     stage_ms: dict[str, list[float]] = {s: [] for s in STAGES}
     trajectory = [env.pose[:2].round(3).tolist()]
     stop_reason, recoveries, steps, info = "step limit", 0, 0, env.info()
-    previous_phase = "tracking"
+    previous_phase = Phase.TRACKING
     for steps in range(1, limit + 1):
         command, trace = agent.step(obs)
         if on_step is not None:
             on_step(obs, trace)
         for stage, ms in trace.stage_ms.items():
             stage_ms[stage].append(ms)
-        if trace.phase == "backtracking" and previous_phase == "tracking":
+        if trace.phase is Phase.BACKTRACKING and previous_phase is Phase.TRACKING:
             recoveries += 1
         previous_phase = trace.phase
         if trace.done:
@@ -135,13 +183,13 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
             break
     final = env.info()
     stopped = stop_reason not in ("collision", "step limit")
-    success = bool(stopped and final["euclidean_to_goal_m"] <= options.success_radius_m and not env.collisions)
+    success = is_success(stopped, final["euclidean_to_goal_m"], len(env.collisions), options.success_radius_m)
     path_length = final["path_length_m"]
-    spl = float(success) * episode.map_path_m / max(path_length, episode.map_path_m)
     record = {
-        "preset": spec.preset, "predictor": options.predictor, "level": spec.level, "seed": spec.seed,
+        "preset": spec.preset, "config_hash": resolved.digest, "predictor": options.predictor,
+        "level": spec.level, "seed": spec.seed,
         "scene": episode.scene_name, "dynamic": options.dynamic, "lighting_shift": options.lighting_shift,
-        "success": success, "spl": spl, "success_radius_m": options.success_radius_m,
+        "success": success, "spl": spl(success, episode.map_path_m, path_length), "success_radius_m": options.success_radius_m,
         "path_length_m": path_length, "geodesic_m": episode.geodesic_m, "map_path_m": episode.map_path_m,
         "final_distance_m": final["euclidean_to_goal_m"], "collisions": len(env.collisions), "steps": steps,
         "stop_reason": stop_reason, "recoveries": recoveries,
@@ -185,23 +233,27 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
     done = {episode_key(r) for r in read_results(out_file)} if resume else set()
     if not resume and out_file.exists():
         raise FileExistsError(f"{out_file} exists: pass --resume to continue it, or choose another --out")
-    todo = [s for s in specs if (s.preset, options.predictor, s.level, s.seed, options.dynamic,
-                                 options.lighting_shift) not in done]
+    todo = [s for s in specs if (s.preset, s.resolved(options).digest, options.predictor, s.level, s.seed,
+                                 options.dynamic, options.lighting_shift) not in done]
     results: list[dict] = []
     from tqdm import tqdm
 
     bar = tqdm(total=len(todo), disable=not progress, unit="episode")
-    with open(out_file, "a") as f:
-        def store(record: dict) -> None:
-            f.write(json.dumps(record) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-            results.append(record)
-            sr = np.mean([r["success"] for r in results])
-            spl = np.mean([r["spl"] for r in results])
-            bar.set_postfix_str(f"SR {sr:.2f} SPL {spl:.2f}")
-            bar.update(1)
+    sink: list = []  # the results file, opened with the first record (a run that fails before one leaves none)
 
+    def store(record: dict) -> None:
+        if not sink:
+            sink.append(open(out_file, "a"))
+        f = sink[0]
+        f.write(json.dumps(record) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+        results.append(record)
+        bar.set_postfix_str(f"SR {np.mean([r['success'] for r in results]):.2f} "
+                            f"SPL {np.mean([r['spl'] for r in results]):.2f}")
+        bar.update(1)
+
+    try:
         if workers <= 1:
             _init_worker()
             for spec in todo:
@@ -211,5 +263,8 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
             with ctx.Pool(workers, initializer=_init_worker) as pool:
                 for record in pool.imap_unordered(_worker, [(s, options) for s in todo]):
                     store(record)
+    finally:
+        for f in sink:
+            f.close()
     bar.close()
     return results

@@ -4,9 +4,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from egonav.params import StageConfig, param
+from egonav.geometry import CameraMount, PinholeCamera
+from egonav.params import ConfigError, StageConfig, param
+from egonav.perception.base import Segmenter
+from egonav.registry import Registry
 
-__all__ = ["PerceptionConfig"]
+__all__ = ["SEGMENTERS", "PerceptionConfig", "make_segmenter", "traversable_class_ids"]
+
+SEGMENTERS = Registry("segmenter", "factory(config: PerceptionConfig, camera: PinholeCamera, mount: CameraMount) -> "
+                      "Segmenter")
+"""Traversability segmenters by name (``perception.segmenter``)."""
+
+SEGMENTERS.register("ground-plane", "egonav.perception.ground_plane:ground_plane_segmenter",
+                    doc="weight-free default: RANSAC floor plane in the depth image")
+SEGMENTERS.register("sim-labels", "egonav.perception.sim_labels:sim_label_segmenter",
+                    doc="the simulator's semantic labels (a perfect segmenter, for ablations)")
+SEGMENTERS.register("dformerv2", "egonav.perception.dformerv2_segmenter:dformerv2_segmenter",
+                    doc="DFormerv2 (official .pth in torch, or its ONNX export)", needs_checkpoint=True)
+SEGMENTERS.register("onnx", "egonav.perception.onnx_segmenter:onnx_segmenter",
+                    doc="a user's ONNX segmentation model (inputs rgb and/or depth)", needs_checkpoint=True)
 
 
 @dataclass(frozen=True)
@@ -14,9 +30,9 @@ class PerceptionConfig(StageConfig):
     """Segmenter choice and the bird's-eye traversability grid."""
 
     segmenter: str = param(
-        "ground-plane", doc="'ground-plane' (weight-free, depth only), 'sim-labels' (simulator ground truth), "
-        "'dformerv2' (checkpoint) or 'onnx' (a user's model)",
-        source="DESIGN.md section 4", choices=("ground-plane", "sim-labels", "dformerv2", "onnx"),
+        "ground-plane", doc="segmenter, a name of egonav.perception.SEGMENTERS (built in: 'ground-plane', "
+        "weight-free; 'sim-labels', simulator ground truth; 'dformerv2' and 'onnx', checkpoint)",
+        source="DESIGN.md section 4", choices=SEGMENTERS.names,
     )
     checkpoint: str = param("", doc="checkpoint or ONNX file for learned segmenters (dformerv2: official .pth "
                             "or an `egonav export dformerv2` .onnx)", source="user")
@@ -46,3 +62,18 @@ class PerceptionConfig(StageConfig):
                                      source="reference sheet (stride 4-8); our choice for 320×240", lo=1, hi=16)
     grid_column_stride: int = param(2, doc="every n-th image column is projected into the grid (rows all)",
                                     source="our choice (columns are 2 cm apart at 3 m, rows up to 12 cm)", lo=1, hi=16)
+
+
+def traversable_class_ids(config: PerceptionConfig) -> list[int]:
+    """``perception.traversable_classes`` as integers."""
+    try:
+        return [int(c) for c in config.traversable_classes.split(",") if c.strip()]
+    except ValueError:
+        raise ConfigError("perception.traversable_classes", "expected comma-separated integers, got "
+                          f"{config.traversable_classes!r}") from None
+
+
+def make_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: CameraMount) -> Segmenter:
+    """The segmenter ``config`` selects, for a camera with intrinsics ``camera`` mounted at ``mount``."""
+    SEGMENTERS.require_checkpoint(config.segmenter, config.checkpoint, "perception.checkpoint")
+    return SEGMENTERS.make(config.segmenter, config, camera, mount)

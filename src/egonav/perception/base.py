@@ -25,9 +25,17 @@ class Segmentation:
 
 @runtime_checkable
 class Segmenter(Protocol):
+    """Traversable floor of one RGB-D frame. ``labels`` are the simulator's per-pixel classes when the
+    observation has them (only segmenters that read ground truth use them)."""
+
     name: str
 
-    def segment(self, rgb: np.ndarray, depth: np.ndarray) -> Segmentation:
+    def reset(self) -> None:
+        """Forget per-episode state (reseed any sampling)."""
+        ...
+
+    def segment(self, rgb: np.ndarray, depth: np.ndarray, *, labels: np.ndarray | None = None) -> Segmentation:
+        """H×W×3 uint8 RGB and H×W float32 depth (m, NaN invalid) → mask and confidence at the frame's size."""
         ...
 
 

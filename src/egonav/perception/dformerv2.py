@@ -29,7 +29,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_load
-from egonav.perception.dformerv2_segmenter import DATASETS
+from egonav.perception.dformerv2_labels import DATASETS
 
 __all__ = ["VARIANTS", "DFormerV2", "DFormerV2Spec", "export_dformerv2_onnx", "identify", "load_dformerv2"]
 
@@ -410,3 +410,4 @@ def export_dformerv2_onnx(model: DFormerV2, path, height: int, width: int, opset
     return export_onnx(LowRes(), example, path, ["rgb", "depth"], ["logits"], opset=opset,
                        metadata={"egonav_model": "dformerv2", "variant": model.variant, "dataset": model.dataset,
                                  "height": height, "width": width})
+

@@ -18,30 +18,20 @@ encoded); this is how the checkpoints were trained, so it is kept.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from egonav.perception.base import Segmentation, check_rgbd, imagenet_normalise, resize_rgbd, segmentation_from_logits
+from egonav.perception.dformerv2_labels import DATASETS, TRAVERSABLE_CLASSES
 
-__all__ = ["DATASETS", "TRAVERSABLE_CLASSES", "DFormerV2Segmenter", "DatasetSpec", "encode_depth", "encode_rgb"]
+if TYPE_CHECKING:
+    from egonav.perception import PerceptionConfig
 
-
-@dataclass(frozen=True)
-class DatasetSpec:
-    """A training label set: class count, decoder width per size, and the RGB channel order it expects."""
-
-    num_classes: int
-    decoder_channels: dict
-    bgr: bool
+__all__ = ["DFormerV2Segmenter", "check_dformerv2_export", "dformerv2_segmenter", "encode_depth", "encode_rgb", "onnx_logits_runner"]
 
 
-DATASETS = {
-    "NYUDepthv2": DatasetSpec(40, {"S": 512, "B": 512, "L": 1024}, bgr=True),
-    "SUNRGBD": DatasetSpec(37, {"S": 1024, "B": 1024, "L": 1024}, bgr=False),
-}
-TRAVERSABLE_CLASSES = (1, 19)  # floor, floor mat (both label sets)
 
 # matplotlib "Greys_r" at 0, 1/8, …, 1 (measured; the official datasets store depth through it)
 _GREYS_R_X = np.linspace(0.0, 1.0, 9)
@@ -122,7 +112,10 @@ class DFormerV2Segmenter:
         rgb, depth = resize_rgbd(rgb, depth, (w, h))
         return encode_rgb(rgb, DATASETS[self.dataset].bgr), encode_depth(depth)
 
-    def segment(self, rgb: np.ndarray, depth: np.ndarray) -> Segmentation:
+    def reset(self) -> None:
+        """Nothing to forget between episodes."""
+
+    def segment(self, rgb: np.ndarray, depth: np.ndarray, *, labels: np.ndarray | None = None) -> Segmentation:
         check_rgbd(rgb, depth)
         logits = self.run(*self.encode(rgb, depth))[0]
         if logits.shape[0] != DATASETS[self.dataset].num_classes:
@@ -146,3 +139,25 @@ def onnx_logits_runner(path: str | Path, threads: int = 2) -> tuple[LogitsRunner
         return session.run(["logits"], {"rgb": rgb, "depth": depth})[0]
 
     return run, meta["dataset"], size
+
+
+def dformerv2_segmenter(config: PerceptionConfig, camera=None, mount=None) -> DFormerV2Segmenter:
+    """Registry factory of ``dformerv2``: ``config.checkpoint`` (.pth in torch at the configured input size,
+    or an ``egonav export dformerv2`` .onnx), traversable classes from the configuration."""
+    from egonav.perception import traversable_class_ids
+
+    return DFormerV2Segmenter.from_file(config.checkpoint, (config.learned_input_height, config.learned_input_width),
+                                        traversable_class_ids(config))
+
+
+def check_dformerv2_export(model, path: str | Path, height: int, width: int, seed: int = 0) -> tuple[float, float]:
+    """(largest |Δlogit|, argmax agreement) of onnxruntime against the torch ``model`` for its export at
+    ``path`` on one random (height, width) input."""
+    import torch
+
+    rng = np.random.default_rng(seed)
+    rgb, depth = (rng.standard_normal((1, 3, height, width)).astype(np.float32) for _ in range(2))
+    with torch.no_grad():
+        reference = model.lowres_logits(torch.from_numpy(rgb), torch.from_numpy(depth)).numpy()
+    exported = onnx_logits_runner(path)[0](rgb, depth)
+    return float(np.abs(reference - exported).max()), float((reference.argmax(1) == exported.argmax(1)).mean())

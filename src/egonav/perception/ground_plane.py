@@ -25,7 +25,7 @@ from egonav.geometry import CameraMount, PinholeCamera, depth_to_points_base
 from egonav.perception import PerceptionConfig
 from egonav.perception.base import Segmentation, check_rgbd
 
-__all__ = ["GroundPlaneSegmenter", "fit_floor_plane"]
+__all__ = ["GroundPlaneSegmenter", "fit_floor_plane", "ground_plane_segmenter"]
 
 _PRIOR_BAND_M = 0.15
 _MIN_FLOOR_POINTS = 50
@@ -69,7 +69,12 @@ class GroundPlaneSegmenter:
         self._rng = np.random.default_rng(self.config.seed)
         self.threshold = 0.5
 
-    def segment(self, rgb: np.ndarray, depth: np.ndarray) -> Segmentation:
+    def reset(self) -> None:
+        """Reseed the RANSAC sampling, so every episode draws the same hypotheses from its first frame."""
+        self._rng = np.random.default_rng(self.config.seed)
+
+    def segment(self, rgb: np.ndarray, depth: np.ndarray, *, labels: np.ndarray | None = None) -> Segmentation:
+        """Floor of one frame from its depth alone (``labels`` are not used)."""
         check_rgbd(rgb, depth)
         c = self.config
         stride = c.segmentation_stride
@@ -99,3 +104,8 @@ class GroundPlaneSegmenter:
         full = np.repeat(np.repeat(confidence, stride, axis=0), stride, axis=1)[:h, :w]
         full = np.where(np.isfinite(depth), np.clip(full, 0.0, 1.0), 0.0).astype(np.float32)
         return Segmentation(full >= self.threshold, full)
+
+
+def ground_plane_segmenter(config: PerceptionConfig, camera: PinholeCamera, mount: CameraMount) -> GroundPlaneSegmenter:
+    """Registry factory of ``ground-plane``."""
+    return GroundPlaneSegmenter(camera, mount, config)

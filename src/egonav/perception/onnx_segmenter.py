@@ -10,13 +10,17 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from egonav.onnx_io import ort_session
 from egonav.perception.base import Segmentation, check_rgbd, imagenet_normalise, resize_rgbd, segmentation_from_logits
 
-__all__ = ["OnnxSegmenter"]
+if TYPE_CHECKING:
+    from egonav.perception import PerceptionConfig
+
+__all__ = ["OnnxSegmenter", "onnx_segmenter"]
 
 
 class OnnxSegmenter:
@@ -32,7 +36,10 @@ class OnnxSegmenter:
         self.traversable_classes = np.asarray(list(traversable_classes), dtype=np.int64)
         self.threshold = 0.5
 
-    def segment(self, rgb: np.ndarray, depth: np.ndarray) -> Segmentation:
+    def reset(self) -> None:
+        """Nothing to forget between episodes."""
+
+    def segment(self, rgb: np.ndarray, depth: np.ndarray, *, labels: np.ndarray | None = None) -> Segmentation:
         check_rgbd(rgb, depth)
         h, w = depth.shape
         size = self.input_size or (w, h)
@@ -40,3 +47,10 @@ class OnnxSegmenter:
         feeds = {"rgb": imagenet_normalise(rgb_in), "depth": depth_in[None, None]}
         logits = self.session.run(None, {name: feeds[name] for name in self.inputs})[0][0]
         return segmentation_from_logits(logits, (h, w), self.traversable_classes, self.threshold)
+
+
+def onnx_segmenter(config: PerceptionConfig, camera=None, mount=None) -> OnnxSegmenter:
+    """Registry factory of ``onnx``: the model ``config.checkpoint`` with the configured traversable classes."""
+    from egonav.perception import traversable_class_ids
+
+    return OnnxSegmenter(config.checkpoint, traversable_class_ids(config))

@@ -68,6 +68,13 @@ class PlannerConfig(StageConfig):
                                   source="our choice (LoCoBot-class base)", lo=0.05, hi=10.0)
     slow_down_m: float = param(0.5, doc="path follower: speed falls linearly over this last part of the path", unit="m",
                                source="Falco slowDwnDisThre 0.85 (indoor set 0.3)", lo=0.0, hi=5.0)
+    arrival_radius_m: float = param(0.1, doc="a waypoint nearer than this counts as reached (no path is planned)",
+                                    unit="m", source="our choice (Falco stops within its goal tolerance)", lo=0.0, hi=2.0)
+    escape_turn_deg: float = param(30.0, doc="with every path blocked, turn toward the more open side as if the "
+                                   "waypoint were this far off the heading", unit="deg", source="our choice",
+                                   lo=0.0, hi=180.0)
+    stuck_timeout_s: float = param(5.0, doc="the agent stops (stuck) after every path has been blocked this long",
+                                   unit="s", source="our choice (25 cycles at 5 Hz)", lo=0.0, hi=600.0)
 
 
 @dataclass(frozen=True)

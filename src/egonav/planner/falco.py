@@ -41,8 +41,6 @@ from egonav.planner.library import (
 
 __all__ = ["FalcoPlanner", "PlanResult", "PlannerParams", "obstacle_cloud"]
 
-ARRIVAL_RADIUS_M = 0.1
-
 
 @dataclass(frozen=True)
 class PlannerParams:
@@ -133,7 +131,7 @@ class FalcoPlanner:
         if wp.size != 2 or not np.isfinite(wp).all():
             return PlanResult("invalid", np.zeros((0, 2)), params, 0, reason="waypoint is not finite")
         rho = float(np.hypot(*wp))
-        if rho < ARRIVAL_RADIUS_M:
+        if rho < self.config.arrival_radius_m:
             return PlanResult("arrived", np.zeros((0, 2)), params, 0, reason="waypoint reached")
         bearing = math.degrees(math.atan2(wp[1], wp[0]))
         if abs(bearing) > self.hfov_deg / 2.0 - self.config.fov_margin_deg:

@@ -20,9 +20,6 @@ from egonav.planner.falco import PlanResult
 
 __all__ = ["PathFollower"]
 
-ESCAPE_TURN_RAD = math.radians(30.0)
-
-
 class PathFollower:
     """Keeps the last commanded speed for the acceleration limit."""
 
@@ -42,7 +39,7 @@ class PathFollower:
         c = self.config
         bearing = math.atan2(float(waypoint[1]), float(waypoint[0])) if np.isfinite(waypoint[:2]).all() else 0.0
         if plan.status == "blocked":
-            bearing = plan.escape_sign * ESCAPE_TURN_RAD  # the way ahead is shut: turn to the more open side
+            bearing = plan.escape_sign * math.radians(c.escape_turn_deg)  # the way ahead is shut: turn to the more open side
         if plan.status in ("turn", "blocked"):  # a disc turning in place sweeps no new space: always safe
             self._ramp(0.0)
             return Command(self.v, float(np.clip(c.yaw_rate_gain * bearing, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))

@@ -4,9 +4,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from egonav.geometry import PinholeCamera
 from egonav.params import StageConfig, param
+from egonav.prediction.base import WaypointPredictor
+from egonav.registry import Registry
 
-__all__ = ["PredictionConfig"]
+__all__ = ["PREDICTORS", "PredictionConfig", "make_predictor", "predictor_overrides"]
+
+PREDICTORS = Registry("waypoint predictor", "factory(config: PredictionConfig, camera: PinholeCamera) -> "
+                      "WaypointPredictor")
+"""Waypoint predictors by name (``prediction.predictor``)."""
+
+PREDICTORS.register("map-poses", "egonav.prediction.map_poses:map_pose_predictor",
+                    doc="weight-free: the subgoal node's pose in the matched node's frame, visual compass")
+PREDICTORS.register("gnm-sim", "egonav.prediction.gnm_sim:gnm_sim_predictor",
+                    doc="the shipped simulator-trained GNM (torch; checkpoint: another gnm-sim file, optional)")
+PREDICTORS.register("gnm", "egonav.prediction.gnm:gnm_predictor", doc="GNM from an official or own .pth (torch)",
+                    needs_checkpoint=True)
+PREDICTORS.register("gnm-onnx", "egonav.prediction.onnx_gnm:onnx_predictor", doc="GNM exported to ONNX "
+                    "(onnxruntime)", needs_checkpoint=True)
 
 
 @dataclass(frozen=True)
@@ -14,9 +30,9 @@ class PredictionConfig(StageConfig):
     """Which predictor proposes the waypoint ŵ, and how its output is read."""
 
     predictor: str = param(
-        "map-poses", doc="'map-poses' (weight-free: subgoal pose in the matched node's frame), 'gnm-sim' (the "
-        "shipped simulator-trained GNM; needs torch) or 'gnm' (checkpoint)",
-        source="DESIGN.md section 4", choices=("map-poses", "gnm-sim", "gnm"),
+        "map-poses", doc="waypoint predictor, a name of egonav.prediction.PREDICTORS (built in: 'map-poses', "
+        "weight-free; 'gnm-sim', shipped; 'gnm' and 'gnm-onnx', checkpoint)",
+        source="DESIGN.md section 4", choices=PREDICTORS.names,
     )
     checkpoint: str = param("", doc="checkpoint file for learned predictors", source="user")
     context_size: int = param(5, doc="past frames given to the model besides the current one",
@@ -29,3 +45,22 @@ class PredictionConfig(StageConfig):
         0.05, doc="metres per normalised waypoint unit", unit="m",
         source="GNM deployment: max_v / frame_rate = 0.2 / 4", lo=0.0, lo_open=True, hi=10.0,
     )
+    compass_range_rad: float = param(
+        0.3, doc="the matched view corrects the heading (visual compass) while the in-place turn commanded since "
+        "the last match is below this; beyond it the commanded turn alone sets the heading", unit="rad",
+        source="our choice (the compass searches ±1/4 of the image width, ±22° at 90° HFOV)", lo=0.0, hi=3.2)
+
+
+def make_predictor(config: PredictionConfig, camera: PinholeCamera) -> WaypointPredictor:
+    """The predictor ``config`` selects, for a camera with intrinsics ``camera``."""
+    PREDICTORS.require_checkpoint(config.predictor, config.checkpoint, "prediction.checkpoint")
+    return PREDICTORS.make(config.predictor, config, camera)
+
+
+def predictor_overrides(spec: str) -> dict[str, str]:
+    """Config overrides of a ``--predictor`` value: 'default' (none), 'NAME' or 'NAME:CHECKPOINT'."""
+    if spec == "default":
+        return {}
+    name, _, checkpoint = spec.partition(":")
+    PREDICTORS.entry(name)
+    return {"prediction.predictor": name, "prediction.checkpoint": checkpoint}

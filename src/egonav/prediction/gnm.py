@@ -25,7 +25,7 @@ from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_loa
 from egonav.prediction import PredictionConfig
 from egonav.prediction.base import SubgoalQuery, WaypointPrediction
 
-__all__ = ["GNM", "GnmPredictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner"]
+__all__ = ["GNM", "GnmPredictor", "gnm_predictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner"]
 
 IMAGE_SIZE = (85, 64)  # (width, height)
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
@@ -221,3 +221,8 @@ class GnmPredictor:
             yaw = np.arctan2(np.diff(np.r_[0.0, xy[:, 1]]), np.diff(np.r_[0.0, xy[:, 0]]))
         waypoints = np.column_stack([xy, yaw])
         return WaypointPrediction(waypoints[self.config.waypoint_index], waypoints, float(np.asarray(dist).ravel()[0]))
+
+
+def gnm_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``gnm``: the checkpoint ``config.checkpoint`` on the CPU (``camera`` is unused)."""
+    return GnmPredictor.from_checkpoint(config.checkpoint, config)

@@ -14,9 +14,10 @@ import os
 from importlib import resources
 from pathlib import Path
 
+from egonav.files import atomic_path
 from egonav.prediction import PredictionConfig
 
-__all__ = ["SHIPPED_WEIGHTS", "gnm_sim_predictor", "load_gnm_sim", "write_gnm_sim"]
+__all__ = ["SHIPPED_WEIGHTS", "gnm_sim_predictor", "load_any_gnm", "load_gnm_sim", "write_gnm_sim"]
 
 SHIPPED_WEIGHTS = Path(str(resources.files("egonav.prediction") / "weights" / "gnm_sim.safetensors"))
 
@@ -36,11 +37,9 @@ def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
     meta = {"metric_waypoint_spacing": str(state["metric_waypoint_spacing"]), "epochs": str(int(state["epoch"]) + 1),
             "info": json.dumps(info, sort_keys=True)}
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp")
-    save_file(tensors, str(tmp), metadata=meta)
-    os.chmod(tmp, 0o644)
-    tmp.replace(out)
+    with atomic_path(out) as tmp:
+        save_file(tensors, str(tmp), metadata=meta)
+        os.chmod(tmp, 0o644)
     return out
 
 
@@ -67,11 +66,37 @@ def load_gnm_sim(path: str | Path | None = None, config: PredictionConfig | None
     return model.eval(), meta
 
 
-def gnm_sim_predictor(config: PredictionConfig | None = None, path: str | Path | None = None):
-    """A GnmPredictor on the simulator-trained weights, metres per unit = the training data's spacing."""
+def gnm_sim_predictor(config: PredictionConfig | None = None, camera=None):
+    """A GnmPredictor on the simulator-trained weights (``config.checkpoint``, or the shipped ones when it is
+    empty), metres per unit = the training data's spacing. ``camera`` is unused (the registry's signature)."""
     from egonav.prediction.gnm import GnmPredictor, torch_runner
 
-    model, meta = load_gnm_sim(path, config)
+    model, meta = load_gnm_sim((config.checkpoint or None) if config is not None else None, config)
     config = dataclasses.replace(config or PredictionConfig(),
                                  metres_per_unit=float(meta["metric_waypoint_spacing"]))
     return GnmPredictor(torch_runner(model), config, name="gnm-sim")
+
+
+def load_any_gnm(checkpoint: str | Path) -> tuple[object, float | None]:
+    """(GNM in eval mode, its metres per waypoint unit or None) of any GNM file: ``'gnm-sim'`` (the shipped
+    weights), a gnm-sim ``.safetensors`` file, an ``egonav train gnm`` checkpoint (which records its data's
+    spacing) or an official ``.pth`` (None: the deployment's 0.05 m applies)."""
+    import torch
+
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.gnm import load_gnm
+
+    if str(checkpoint) == "gnm-sim" or str(checkpoint).endswith(".safetensors"):
+        model, meta = load_gnm_sim(None if str(checkpoint) == "gnm-sim" else checkpoint)
+        return model, float(meta["metric_waypoint_spacing"])
+    model = load_gnm(checkpoint)
+    try:
+        state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    except Exception:  # an official release pickles whole modules: load_gnm has read it without them
+        return model, None
+    if not isinstance(state, dict) or "metric_waypoint_spacing" not in state:
+        return model, None
+    spacing = state["metric_waypoint_spacing"]
+    if not isinstance(spacing, (int, float)) or not spacing > 0:
+        raise CheckpointError(f"{checkpoint}: metric_waypoint_spacing {spacing!r} is not a positive number")
+    return model, float(spacing)

@@ -13,12 +13,18 @@ is only as good as localization.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from egonav.geometry import Pose2D
 from egonav.prediction.base import SubgoalQuery, WaypointPrediction
 
-__all__ = ["MapPosePredictor", "heading_offset"]
+if TYPE_CHECKING:
+    from egonav.geometry import PinholeCamera
+    from egonav.prediction import PredictionConfig
+
+__all__ = ["MapPosePredictor", "heading_offset", "map_pose_predictor"]
 
 _GREY = np.array([0.299, 0.587, 0.114], dtype=np.float32)
 
@@ -72,3 +78,8 @@ class MapPosePredictor:
         rel = robot.inverse() @ query.subgoal_pose
         waypoint = np.array([rel.x, rel.y, rel.yaw])
         return WaypointPrediction(waypoint, waypoint[None, :], None)
+
+
+def map_pose_predictor(config: PredictionConfig, camera: PinholeCamera) -> MapPosePredictor:
+    """Registry factory of ``map-poses``: the compass works in pixels of ``camera``."""
+    return MapPosePredictor(camera.fx)

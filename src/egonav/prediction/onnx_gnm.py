@@ -16,7 +16,7 @@ from egonav.onnx_io import export_onnx, ort_session
 from egonav.prediction import PredictionConfig
 from egonav.prediction.gnm import GNM, IMAGE_SIZE, GnmPredictor, Runner
 
-__all__ = ["export_gnm_onnx", "onnx_predictor", "onnx_runner"]
+__all__ = ["check_gnm_export", "export_gnm_onnx", "onnx_predictor", "onnx_runner"]
 
 
 METRES_PER_UNIT_KEY = "metres_per_unit"
@@ -50,11 +50,24 @@ def _runner(session) -> Runner:
     return run
 
 
-def onnx_predictor(path: str | Path, config: PredictionConfig | None = None, threads: int = 2) -> GnmPredictor:
-    """A GnmPredictor on an ONNX export; its recorded metres per unit, if any, win over the configuration's."""
+def onnx_predictor(config: PredictionConfig, camera=None, threads: int = 2) -> GnmPredictor:
+    """A GnmPredictor on the ONNX export ``config.checkpoint``; its recorded metres per unit, if any, win
+    over the configuration's (``camera`` is unused: the registry's signature)."""
+    path = config.checkpoint
     session = ort_session(path, threads)
-    config = config or PredictionConfig()
     recorded = session.get_modelmeta().custom_metadata_map.get(METRES_PER_UNIT_KEY)
     if recorded is not None:
         config = dataclasses.replace(config, metres_per_unit=float(recorded))
     return GnmPredictor(_runner(session), config, name=f"gnm-onnx:{Path(path).name}")
+
+
+def check_gnm_export(model: GNM, path: str | Path, seed: int = 0) -> float:
+    """Largest |onnxruntime − torch| over both outputs of the export at ``path`` on one random input."""
+    from egonav.prediction.gnm import torch_runner
+
+    width, height = IMAGE_SIZE
+    rng = np.random.default_rng(seed)
+    obs = rng.standard_normal((1, 3 * (model.context_size + 1), height, width)).astype(np.float32)
+    goal = rng.standard_normal((1, 3, height, width)).astype(np.float32)
+    reference, exported = torch_runner(model)(obs, goal), onnx_runner(path)(obs, goal)
+    return max(float(np.abs(a - b).max()) for a, b in zip(reference, exported))

@@ -55,6 +55,7 @@ import yaml
 from PIL import Image
 from torch.nn import functional as F
 
+from egonav.files import atomic_path
 from egonav.geometry import Pose2D
 from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
 
@@ -255,10 +256,9 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
             optimiser.step()
             losses.append(loss.item())
         recalibrate_batch_norm(model, loader, BN_CALIBRATION_BATCHES, config.device)
-        tmp = out.with_name(f".{out.name}.tmp")
-        torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
-                    "metric_waypoint_spacing": dataset.spacing}, tmp)
-        tmp.replace(out)
+        with atomic_path(out) as tmp:
+            torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
+                        "metric_waypoint_spacing": dataset.spacing}, tmp)
         log(f"epoch {epoch}: mean loss {np.mean(losses):.4f} over {len(losses)} batches in "
             f"{time.perf_counter() - began:.0f} s; saved {out}")
     return out

@@ -29,6 +29,7 @@ import yaml
 from PIL import Image
 from scipy import ndimage
 
+from egonav.files import atomic_write
 from egonav.geometry import wrap_angle
 from egonav.sim.collect import resample_path, tour_path
 from egonav.sim.freespace import FreeSpace
@@ -36,7 +37,7 @@ from egonav.sim.layouts import FAMILIES, generate_scene
 from egonav.sim.render import Lighting, MujocoRenderer
 from egonav.sim.robot import RobotConfig
 
-__all__ = ["DATASET_SEED_BASE", "FRAME_RATE_HZ", "HELDOUT_SEED_BASE", "drive", "export_dataset"]
+__all__ = ["DATASET_SEED_BASE", "FRAME_RATE_HZ", "HELDOUT_SEED_BASE", "drive", "export_dataset", "read_dataset_info"]
 
 DATASET_SEED_BASE = 1000
 HELDOUT_SEED_BASE = 5000
@@ -329,7 +330,21 @@ def export_dataset(out_dir: Path, num_scenes: int, *, trajectories_per_scene: in
     info = {"name": "egonav_sim", "metric_waypoint_spacing": round(float(np.mean(spacings)), 4),
             "frame_rate_hz": FRAME_RATE_HZ, "image_size": list(IMAGE_SIZE), "trajectories": len(written),
             "drive_style": style}
-    staging = out_dir / ".dataset.yaml.writing"
-    staging.write_text(yaml.safe_dump(info, sort_keys=False))
-    staging.replace(info_path)
+    with atomic_write(info_path, "w") as f:
+        f.write(yaml.safe_dump(info, sort_keys=False))
     return written
+
+
+def read_dataset_info(folder: str | Path) -> dict:
+    """The ``dataset.yaml`` of an exported dataset as a mapping (ValueError naming the file when it is
+    missing or not a mapping with ``metric_waypoint_spacing``)."""
+    path = Path(folder) / "dataset.yaml"
+    if not path.is_file():
+        raise ValueError(f"{folder}: not an exported dataset (no dataset.yaml)")
+    try:
+        info = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as err:
+        raise ValueError(f"{path} is not valid YAML: {err}") from None
+    if not isinstance(info, dict) or "metric_waypoint_spacing" not in info:
+        raise ValueError(f"{path}: expected a mapping with metric_waypoint_spacing")
+    return info

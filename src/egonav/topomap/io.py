@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from egonav.files import atomic_write
 from egonav.topomap.graph import DescriptorSet, MapView, TopoMap
 
 __all__ = [
@@ -147,12 +148,8 @@ def _write_descriptor_file(folder: Path, descriptors: DescriptorSet) -> dict:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
-    with open(tmp, "w") as f:
+    with atomic_write(path, "w") as f:
         json.dump(data, f, indent=2)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def _swap_into_place(staging: Path, target: Path) -> None:

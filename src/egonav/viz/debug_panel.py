@@ -50,8 +50,8 @@ def save_debug_panel(path: Path, rgb: np.ndarray, depth: np.ndarray, subgoal_rgb
         draw_plan(axes[3], np.zeros((0, 3)), trace.plan, waypoint, np.degrees(camera.hfov_rad))
     else:
         axes[3].axis("off")
-        axes[3].set_title(f"{trace.phase}: {trace.command}")
-    fig.suptitle(title or f"t = {trace.time_s:.1f} s, phase {trace.phase}")
+        axes[3].set_title(f"{trace.phase.value}: {trace.command}")
+    fig.suptitle(title or f"t = {trace.time_s:.1f} s, phase {trace.phase.value}")
     fig.tight_layout()
     fig.savefig(path, dpi=90)
     plt.close(fig)

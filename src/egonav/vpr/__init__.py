@@ -5,8 +5,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from egonav.params import StageConfig, param
+from egonav.registry import Registry
+from egonav.vpr.base import DescriptorBackend
 
-__all__ = ["VprConfig", "make_backend"]
+__all__ = ["DESCRIPTORS", "VprConfig", "make_descriptor"]
+
+DESCRIPTORS = Registry("descriptor backend", "factory(config: VprConfig) -> DescriptorBackend")
+"""Descriptor backends by name (``vpr.backend``)."""
+
+DESCRIPTORS.register("thumbnail", "egonav.vpr.classical:thumbnail_backend",
+                     doc="weight-free: patch-normalised 40×30 grey thumbnails")
+DESCRIPTORS.register("hog", "egonav.vpr.classical:hog_backend",
+                     doc="weight-free default: HOG of the 80×60 grey image")
+DESCRIPTORS.register("mixvpr", "egonav.vpr.mixvpr:mixvpr_backend", doc="MixVPR (ResNet-50; torch)",
+                     needs_checkpoint=True)
 
 
 @dataclass(frozen=True)
@@ -14,31 +26,14 @@ class VprConfig(StageConfig):
     """Which descriptor backend localizes the robot."""
 
     backend: str = param(
-        "hog", doc="descriptor backend: 'hog' (weight-free default, HOG of the reduced grey image), "
-        "'thumbnail' (weight-free, patch-normalised thumbnails) or 'mixvpr' (needs a checkpoint)",
-        source="DESIGN.md section 4; default chosen by benchmarks/vpr_eval.py", choices=("thumbnail", "hog", "mixvpr"),
+        "hog", doc="descriptor backend, a name of egonav.vpr.DESCRIPTORS (built in: 'hog', 'thumbnail', 'mixvpr')",
+        source="DESIGN.md section 4; default chosen by benchmarks/vpr_eval.py", choices=DESCRIPTORS.names,
     )
     checkpoint: str = param("", doc="checkpoint file of a learned backend ('' for weight-free backends)",
                             source="user")
 
 
-BACKENDS = ("thumbnail", "hog", "mixvpr")
-
-
-def make_backend(name: str, checkpoint: str = ""):
-    """The descriptor backend of a name; learned backends load their checkpoint (torch imported only then)."""
-    if name == "thumbnail":
-        from egonav.vpr.classical import ThumbnailBackend
-
-        return ThumbnailBackend()
-    if name == "hog":
-        from egonav.vpr.classical import HogBackend
-
-        return HogBackend()
-    if name == "mixvpr":
-        if not checkpoint:
-            raise ValueError("the mixvpr backend needs --checkpoint PATH (a MixVPR .ckpt or state_dict)")
-        from egonav.vpr.mixvpr import MixVprBackend
-
-        return MixVprBackend.from_checkpoint(checkpoint)
-    raise ValueError(f"unknown descriptor backend {name!r}; allowed: {', '.join(BACKENDS)}")
+def make_descriptor(config: VprConfig) -> DescriptorBackend:
+    """The descriptor backend ``config`` selects; learned backends load their checkpoint (torch only then)."""
+    DESCRIPTORS.require_checkpoint(config.backend, config.checkpoint, "vpr.checkpoint")
+    return DESCRIPTORS.make(config.backend, config)

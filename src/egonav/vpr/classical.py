@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from PIL import Image
@@ -18,7 +19,10 @@ from scipy.ndimage import uniform_filter
 
 from egonav.vpr.base import check_images, normalise_rows
 
-__all__ = ["HogBackend", "ThumbnailBackend"]
+if TYPE_CHECKING:
+    from egonav.vpr import VprConfig
+
+__all__ = ["HogBackend", "ThumbnailBackend", "hog_backend", "thumbnail_backend"]
 
 _GREY = np.array([0.299, 0.587, 0.114], dtype=np.float32)
 
@@ -78,3 +82,13 @@ class HogBackend:
                     pixels_per_cell=(self.cell, self.cell), cells_per_block=(2, 2), block_norm="L2-Hys",
                     feature_vector=True) for img in check_images(images)]
         return normalise_rows(np.stack(rows))
+
+
+def thumbnail_backend(config: VprConfig) -> ThumbnailBackend:
+    """Registry factory of ``thumbnail`` (no settings of its own)."""
+    return ThumbnailBackend()
+
+
+def hog_backend(config: VprConfig) -> HogBackend:
+    """Registry factory of ``hog`` (no settings of its own)."""
+    return HogBackend()

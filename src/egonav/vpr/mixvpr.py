@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -19,7 +20,10 @@ from torch.nn import functional as F
 from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_load
 from egonav.vpr.base import check_images
 
-__all__ = ["MixVPR", "MixVprBackend", "ResNet50Trunk"]
+if TYPE_CHECKING:
+    from egonav.vpr import VprConfig
+
+__all__ = ["MixVPR", "MixVprBackend", "ResNet50Trunk", "mixvpr_backend"]
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -154,3 +158,8 @@ class MixVprBackend:
     @torch.no_grad()
     def describe(self, images: Sequence[np.ndarray]) -> np.ndarray:
         return self.model(preprocess(images).to(self.device)).cpu().numpy().astype(np.float32)
+
+
+def mixvpr_backend(config: VprConfig) -> MixVprBackend:
+    """Registry factory of ``mixvpr``: the model in ``config.checkpoint`` on the CPU."""
+    return MixVprBackend.from_checkpoint(config.checkpoint)

@@ -1,0 +1,84 @@
+"""``egonav bench``, ``report`` and ``demo``: simulator episodes, their tables and the main job."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from egonav.cli._common import csv_list, path_option
+from egonav.cli.config import config_options
+
+__all__ = ["bench", "demo", "report"]
+
+_PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a predictor of "
+                   "egonav.prediction.PREDICTORS (map-poses, gnm-sim, gnm:PATH, gnm-onnx:PATH, …)")
+
+
+@click.command("bench")
+@click.option("--presets", default=None, help="Comma-separated presets [default: placenav,placenav-falco,egonav; "
+              "with --config: the file's configuration alone].")
+@path_option("--config", "config_file", default=None, dir_okay=False, exists=True,
+             help="A YAML configuration to run (on each of --presets when given, else on its own base).")
+@click.option("--levels", default="short,medium,long", show_default=True, help="Comma-separated distance levels.")
+@click.option("--episodes", type=click.IntRange(min=1), default=30, show_default=True,
+              help="Episodes per level: the first N seeds of the list.")
+@click.option("--seeds", default=None, help="Comma-separated episode seeds (default: the published list 0..29).")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@path_option("--out", "out_dir", required=True, file_okay=False)
+@click.option("--resume", is_flag=True, help="Skip the episodes already in OUT/results.jsonl.")
+@click.option("--dynamic", is_flag=True, help="Two people cross the route.")
+@click.option("--lighting-shift", is_flag=True, help="Navigate under the shifted lighting (maps keep the default).")
+@click.option("--predictor", default="default", show_default=True, help=_PREDICTOR_HELP)
+@click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
+def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
+          out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, predictor: str,
+          success_radius: float) -> None:
+    """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
+    from egonav.bench.report import write_reports
+    from egonav.bench.runner import RunOptions, episode_specs, read_results, run_benchmark
+
+    default_presets = None if config_file is not None else "placenav,placenav-falco,egonav"
+    specs = episode_specs(csv_list(presets or default_presets) or [None], csv_list(levels), episodes,
+                          [_integer(s, "--seeds") for s in csv_list(seeds)] or None, config_file)
+    options = RunOptions(predictor=predictor, success_radius_m=success_radius, dynamic=dynamic,
+                         lighting_shift=lighting_shift, cache_dir=str(out_dir / "cache"))
+    run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, resume=resume)
+    click.echo(write_reports(read_results(out_dir / "results.jsonl"), out_dir))
+
+
+def _integer(value: str, option: str) -> int:
+    try:
+        return int(value)
+    except ValueError:
+        raise click.BadParameter(f"expected comma-separated integers, got {value!r}", param_hint=option) from None
+
+
+@click.command("report")
+@click.argument("run_dir", type=click.Path(file_okay=False, exists=True, path_type=Path))
+@click.option("--plots/--no-plots", default=True, show_default=True, help="Top-down trajectory plot per episode.")
+def report(run_dir: Path, plots: bool) -> None:
+    """Regenerate the tables (and trajectory plots) of a benchmark run from its JSON lines."""
+    from egonav.bench.report import write_reports
+    from egonav.bench.runner import read_results
+
+    records = read_results(run_dir / "results.jsonl")
+    if not records:
+        raise ValueError(f"{run_dir / 'results.jsonl'} holds no results")
+    click.echo(write_reports(records, run_dir))
+    if plots:
+        from egonav.bench.plots import save_episode_plots
+
+        count = save_episode_plots(records, run_dir)
+        click.echo(f"wrote {count} trajectory plots to {run_dir / 'plots'}")
+
+
+@click.command("demo")
+@path_option("--out", "out_dir", default=Path("demo-output"), show_default=True, file_okay=False)
+@config_options
+@click.option("--predictor", default="gnm-sim", show_default=True, help=_PREDICTOR_HELP)
+def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predictor: str) -> None:
+    """The main job: build a scene, collect its map, run one medium episode, print SR/SPL and latency, plot."""
+    from egonav.bench.demo import run_demo
+
+    run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor, config_file=config_file)
