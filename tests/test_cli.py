@@ -1,8 +1,10 @@
+import json
+
 import yaml
 from click.testing import CliRunner
 
 from egonav.cli import main
-from egonav.config import load_config, preset
+from egonav.config import config_digest, load_config, preset
 from egonav.params import config_to_mapping
 
 
@@ -49,11 +51,18 @@ def test_config_show_rejects_bad_file(tmp_path):
     assert result.exit_code == 2 and "planner.kind" in result.output
 
 
+def _command_paths(group, prefix=()):
+    yield prefix
+    for name, command in getattr(group, "commands", {}).items():
+        yield from _command_paths(command, (*prefix, name))
+
+
 def test_every_command_has_help():
     runner = CliRunner()
-    for args in (["--help"], ["map", "--help"], ["map", "build", "--help"], ["map", "info", "--help"],
-                 ["config", "show", "--help"], ["config", "presets", "--help"]):
-        assert runner.invoke(main, args).exit_code == 0, args
+    paths = list(_command_paths(main))
+    assert ("config", "backends") in paths and ("export", "gnm-sim") in paths
+    for path in paths:
+        assert runner.invoke(main, [*path, "--help"]).exit_code == 0, path
 
 
 def test_map_describe_and_vpr_embed(loop_recording, tmp_path):
@@ -78,3 +87,50 @@ def test_map_describe_and_vpr_embed(loop_recording, tmp_path):
     np.testing.assert_allclose(vectors[0], topomap.descriptors.vectors[0], atol=1e-6)  # first view = first image
     bad = runner.invoke(main, ["map", "describe", str(out), "--backend", "mixvpr"])
     assert bad.exit_code == 2 and "--checkpoint" in bad.output
+
+
+def test_config_show_prints_the_values_the_gnm_preset_runs_with():
+    result = CliRunner().invoke(main, ["config", "show", "--preset", "gnm"])
+    assert result.exit_code == 0, result.output
+    shown = yaml.safe_load(result.output)["localization"]
+    assert (shown["window_behind_nodes"], shown["window_ahead_nodes"], shown["lookahead_nodes"]) == (4, 4, 1)
+    assert not shown["filtering"] and "window_ahead_nodes: 4  # " in result.output
+    assert "source: preset gnm (default 8:" in result.output
+
+
+def test_bench_runs_a_configuration_file_and_its_records_name_it(tmp_path):
+    config = tmp_path / "slow.yaml"
+    config.write_text("preset: placenav\nplanner:\n  speed_v0_mps: 0.4\n")
+    out = tmp_path / "run"
+    result = CliRunner().invoke(main, ["bench", "--config", str(config), "--levels", "short", "--episodes", "1",
+                                       "--workers", "1", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    record = json.loads((out / "results.jsonl").read_text())
+    assert record["preset"] == "slow.yaml"
+    assert record["config_hash"] == config_digest(load_config(config)) != config_digest(preset("placenav"))
+
+
+def test_a_user_error_is_one_line_without_a_traceback(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("refinement:\n  d_safe_m: -1\n")
+    result = CliRunner().invoke(main, ["bench", "--config", str(bad), "--out", str(tmp_path / "run")])
+    assert result.exit_code == 2 and isinstance(result.exception, SystemExit)
+    assert result.output.count("\n") == 1 and result.output.startswith("error: config key 'refinement.d_safe_m'")
+    assert not (tmp_path / "run" / "results.jsonl").exists()
+
+
+def test_bench_refuses_duplicate_seeds_and_unknown_levels(tmp_path):
+    runner = CliRunner()
+    dup = runner.invoke(main, ["bench", "--seeds", "1,1", "--out", str(tmp_path)])
+    assert dup.exit_code == 2 and "duplicate episode seeds" in dup.output
+    level = runner.invoke(main, ["bench", "--levels", "far", "--out", str(tmp_path)])
+    assert level.exit_code == 2 and "unknown level 'far'" in level.output
+
+
+def test_every_command_module_stays_thin():
+    from pathlib import Path
+
+    import egonav.cli
+
+    sizes = {p.name: len(p.read_text().splitlines()) for p in Path(egonav.cli.__file__).parent.glob("*.py")}
+    assert max(sizes.values()) <= 250, sizes

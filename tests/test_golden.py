@@ -1,0 +1,42 @@
+"""Golden regression: the full egonav preset (weight-free map-poses predictor, the published 320×240 robot)
+reaches the goal on three fixed short episodes, and an agent reused across episodes drives as a fresh one.
+
+The three episodes succeeded with SPL 1.0 in the benchmark run of docs/benchmark.md; the floor below
+leaves room for small numerical differences between machines, not for navigation that breaks.
+"""
+
+import pytest
+
+from egonav.bench import runner
+from egonav.bench.runner import EpisodeSpec, RunOptions, run_episode
+
+GOLDEN_SEEDS = (12, 13, 15)  # apartment-2, apartment-0, playroom-1
+SPL_FLOOR = 0.8
+
+
+@pytest.fixture(scope="module")
+def options(tmp_path_factory):
+    return RunOptions(predictor="map-poses", cache_dir=str(tmp_path_factory.mktemp("golden")))
+
+
+@pytest.fixture(scope="module")
+def records(options):
+    return {seed: run_episode(EpisodeSpec("egonav", "short", seed), options) for seed in GOLDEN_SEEDS}
+
+
+@pytest.mark.parametrize("seed", GOLDEN_SEEDS)
+def test_egonav_reaches_the_goal(records, seed):
+    record = records[seed]
+    assert record["success"], f"seed {seed}: {record['stop_reason']}, {record['final_distance_m']:.2f} m from the goal"
+    assert record["spl"] >= SPL_FLOOR and record["collisions"] == 0
+
+
+def _without_timing(record: dict) -> dict:
+    return {k: v for k, v in record.items() if k != "stage_ms"}
+
+
+def test_a_reused_agent_drives_as_a_fresh_one(records, options):
+    """Seed 13 ran on the agent that had driven seed 12 (the runner builds stages once per process)."""
+    runner._AGENTS.clear()
+    fresh = run_episode(EpisodeSpec("egonav", "short", GOLDEN_SEEDS[1]), options)
+    assert _without_timing(fresh) == _without_timing(records[GOLDEN_SEEDS[1]])
