@@ -90,11 +90,10 @@ def test_wall_ahead_and_goal_behind_turns_instead_of_entering_unseen_space():
     command = PathFollower(CFG, 0.2).command(behind, np.array([-2.0, 0.5]))
     assert command.v_mps == 0.0 and command.omega_radps > 0  # turns left, toward the goal
     beyond = planner.plan(wall, np.array([3.0, 0.0]), DEFAULT)  # straight through the wall
-    assert beyond.status in ("path", "blocked")
-    if beyond.status == "path":  # whatever it picks stays in view and off the wall
-        assert _min_distance(beyond.path, wall) > CFG.robot_radius_m
-        bearings = np.degrees(np.arctan2(beyond.path[1:, 1], beyond.path[1:, 0]))
-        assert np.abs(bearings).max() <= 45.0
+    assert beyond.status == "path"  # a short path short of the wall: it stays in view and off the wall
+    assert _min_distance(beyond.path, wall) > CFG.robot_radius_m
+    bearings = np.degrees(np.arctan2(beyond.path[1:, 1], beyond.path[1:, 0]))
+    assert np.abs(bearings).max() <= 45.0
 
 
 def test_edge_cases_are_safe():
@@ -125,11 +124,10 @@ def test_never_a_path_it_found_blocked(seed):
     planner = FalcoPlanner(CFG, 90.0)
     params = PlannerParams(1.0, 1, 3.0, 0.5)
     plan = planner.plan(points, np.array([2.5, rng.uniform(-1, 1)]), params)
-    if plan.status == "path":
-        near = points[np.hypot(points[:, 0], points[:, 1]) < plan.params.horizon_m]
-        clearance = planner.clearance_m(plan.params.scale)
-        if len(near):
-            assert _min_distance(plan.path, near) > clearance - CFG.cell_m * math.sqrt(2)
+    assert plan.status == "path"  # these five clutters leave a way through
+    near = points[np.hypot(points[:, 0], points[:, 1]) < plan.params.horizon_m]
+    assert len(near) > 0
+    assert _min_distance(plan.path, near) > planner.clearance_m(plan.params.scale) - CFG.cell_m * math.sqrt(2)
 
 
 def test_hysteresis_keeps_the_last_group_on_a_near_tie():

@@ -37,17 +37,13 @@ def test_collected_map_is_a_graph_with_revisits(apartment, tmp_path):
 def test_episodes_respect_their_level_and_are_reproducible(apartment, level):
     scene, free, topomap = apartment
     lo, hi = LEVELS[level]
-    found = 0
-    for seed in range(3):
-        a = sample_episode(level, seed, "apartment", 0, topomap, free)
-        b = sample_episode(level, seed, "apartment", 0, topomap, free)
-        assert a == b
-        if a is not None:
-            found += 1
-            assert lo <= a.geodesic_m < hi
-            assert a.map_path_m >= a.geodesic_m * 0.9
-            assert free.is_free(np.array(a.start_pose[:2]))
-    assert found >= 1
+    drawn = [sample_episode(level, seed, "apartment", 0, topomap, free) for seed in range(3)]
+    assert drawn == [sample_episode(level, seed, "apartment", 0, topomap, free) for seed in range(3)]
+    episodes = [e for e in drawn if e is not None]
+    assert len(episodes) >= 1
+    assert all(lo <= e.geodesic_m < hi for e in episodes)
+    assert all(e.map_path_m >= e.geodesic_m * 0.9 for e in episodes)
+    assert all(free.is_free(np.array(e.start_pose[:2])) for e in episodes)
 
 
 def test_dynamic_people_cross_the_route(apartment):
