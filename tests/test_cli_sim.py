@@ -1,3 +1,4 @@
+import numpy as np
 from click.testing import CliRunner
 
 from egonav.cli import main
@@ -15,7 +16,19 @@ def test_sim_preview_writes_topdown_and_views(tmp_path):
                                        "--views", "2"])
     assert result.exit_code == 0, result.output
     names = sorted(p.name for p in tmp_path.iterdir())
-    assert "topdown.png" in names and "view1_labels.png" in names and "view0_depth.png" in names
+    assert "topdown.png" in names and "view1_labels.png" in names and "view0_depth_shaded.png" in names
+
+
+def test_a_sim_preview_is_a_recording_that_builds_a_map(tmp_path):
+    runner = CliRunner()
+    assert runner.invoke(main, ["sim", "preview", "--family", "bedroom", "--seed", "2", "--out", str(tmp_path),
+                                "--views", "3"]).exit_code == 0
+    built = runner.invoke(main, ["map", "build", "--images", str(tmp_path), "--poses", str(tmp_path / "poses.csv"),
+                                 "--depth", str(tmp_path), "--out", str(tmp_path / "map")])
+    assert built.exit_code == 0, built.output
+    topomap = load_topomap(tmp_path / "map")
+    assert topomap.num_nodes == 3 and all(v.depth is not None for v in topomap.views)
+    assert 0.3 < float(np.nanmedian(topomap.views[0].depth)) < 10.0  # metres, read back from millimetres
 
 
 def test_map_collect_writes_a_loadable_map(tmp_path):

@@ -101,7 +101,10 @@ def test_edge_cases_are_safe():
     empty = planner.plan(np.zeros((0, 3)), np.array([2.0, 0.0]), DEFAULT)
     assert empty.status == "path" and empty.rotation_deg == 0.0
     nan_points = np.array([[np.nan, 0.0, 0.3], [1.0, np.inf, 0.3]])
-    assert planner.plan(nan_points, np.array([2.0, 0.0]), DEFAULT).status == "path"
+    with pytest.raises(ValueError, match="obstacle point 0 is not finite"):
+        planner.plan(nan_points, np.array([2.0, 0.0]), DEFAULT)
+    with pytest.raises(ValueError, match="numeric array, got list"):
+        planner.plan([[1.0, 0.0, 0.3]], np.array([2.0, 0.0]), DEFAULT)
     assert planner.plan(np.zeros((0, 3)), np.array([0.02, 0.0]), DEFAULT).status == "arrived"
     assert planner.plan(np.zeros((0, 3)), np.array([np.nan, 0.0]), DEFAULT).status == "invalid"
     everywhere = np.array([(x, y, 0.3) for x in np.arange(0.3, 3.5, 0.05) for y in np.arange(-3, 3, 0.05)])
@@ -157,4 +160,22 @@ def test_obstacle_cloud_drops_floor_and_ceiling_and_voxelises():
     assert (cloud[:, 2] > CFG.min_height_m).all() and (cloud[:, 2] < CFG.max_height_m + CFG.cell_m).all()
     assert np.allclose(cloud[:, 0], 2.025, atol=0.03)
     assert len(np.unique(np.floor(cloud / CFG.cell_m), axis=0)) == len(cloud)  # one point per voxel
-    assert len(obstacle_cloud(np.full((48, 64), np.nan, np.float32), camera, mount, CFG)) == 0
+
+
+def test_floor_without_depth_is_unknown_not_free():
+    from egonav.geometry import CameraMount, PinholeCamera
+
+    camera = PinholeCamera.from_fov(64, 48, 90.0)
+    mount = CameraMount(height_m=0.88, pitch_down_deg=0.0)
+    blind = obstacle_cloud(np.full((48, 64), np.nan, np.float32), camera, mount, CFG)
+    reach = np.hypot(blind[:, 0], blind[:, 1])
+    # the lowest sampled row (46 of 48, stride 2) looks 34.5° down: the floor at 0.88 m / tan(34.5°) = 1.28 m
+    # (to a voxel); the cloud keeps the square of half-width R0
+    assert reach.min() == pytest.approx(1.28, abs=0.05) and np.abs(blind[:, :2]).max() <= CFG.horizon_r0_m
+    assert ((blind[:, 2] > CFG.min_height_m) & (blind[:, 2] < CFG.max_height_m)).all()
+    plan = FalcoPlanner(CFG, 90.0).plan(blind, np.array([2.0, 0.0]), DEFAULT)  # retracts short of the unknown
+    assert plan.status == "path" and plan.params.horizon_m < CFG.horizon_r0_m
+    assert np.hypot(plan.path[:, 0], plan.path[:, 1]).max() < reach.min()
+    for invalid in (0.0, np.inf):  # the ROS conventions for "no reading" count the same
+        same = obstacle_cloud(np.full((48, 64), invalid, np.float32), camera, mount, CFG)
+        np.testing.assert_array_equal(same, blind)

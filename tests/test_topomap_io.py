@@ -99,6 +99,13 @@ CORRUPTIONS = {
     "descriptor NaN": (lambda m: (np.save(m / "d.npy", np.full((_header(m)["num_views"], 4), np.nan, np.float32)),
                                   _set_header(m, descriptors={"file": "d.npy", "backend": "x", "dim": 4})),
                        "NaN"),
+    "duplicate edge": (lambda m: ((m / "edges.csv").write_text((m / "edges.csv").read_text() + "1,0\n"),
+                                  _set_header(m, num_edges=_header(m)["num_edges"] + 1)),
+                       r"edge \(0, 1\) is listed more than once"),
+    "view outside the folder": (lambda m: (m / "views.csv").write_text(
+        (m / "views.csv").read_text().replace("rgb/000001.png", "../../etc/passwd", 1)),
+        r"view 1 rgb path '\.\./\.\./etc/passwd' lies outside the map folder"),
+    "not UTF-8": (lambda m: (m / "nodes.csv").write_bytes(b"\x80\x81"), r"nodes\.csv: not a readable UTF-8 CSV"),
     "view of missing node": (lambda m: (m / "views.csv").write_text(
         (m / "views.csv").read_text().replace("\n0,0,", "\n0,99999,", 1)), r"view 0 belongs to node 99999"),
 }

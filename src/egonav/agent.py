@@ -7,6 +7,7 @@ the wall time of each stage. It never knows the robot's metric pose: only the ma
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -25,6 +26,7 @@ from egonav.planner.modulation import default_params, modulate
 from egonav.prediction import make_predictor
 from egonav.prediction.base import SubgoalQuery, WaypointPredictor
 from egonav.refinement import refine_waypoint
+from egonav.safety import SensorFault, SensorGuard, clean_depth
 from egonav.topomap import TopoMap
 from egonav.trace import Phase, StepTrace
 from egonav.vpr import make_descriptor
@@ -58,9 +60,11 @@ class EgoNavAgent:
         self.segmenter = segmenter or make_segmenter(config.perception, camera, mount)
         self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
         self.follower = PathFollower(config.planner, control_period_s)
+        self.guard = SensorGuard(config.safety, camera, mount, config.planner.horizon_r0_m)
         self._stuck_cycles = round(config.planner.stuck_timeout_s / control_period_s)
         self._arrival_limit_cycles = round(config.localization.arrival_timeout_s / control_period_s)
         self.topomap: TopoMap | None = None
+        self._reset_error: str | None = "call reset(map, goal_node) before step()"
 
     @classmethod
     def from_preset(cls, name: str, camera: PinholeCamera, mount: CameraMount, **kwargs) -> EgoNavAgent:
@@ -69,7 +73,9 @@ class EgoNavAgent:
     # ------------------------------------------------------------------------------------ episode
     def reset(self, topomap: TopoMap, goal_node: int, start_node: int | None = None) -> None:
         """Prepare for navigating to ``goal_node``. Without ``start_node`` the first observation is
-        localized against the whole map (sequence localization with one keyframe)."""
+        localized against the whole map (sequence localization with one keyframe). If it raises, ``step``
+        refuses to run until a reset succeeds."""
+        self._reset_error = "the last reset(map, goal_node) failed; call reset again before step()"
         topomap._check_node(goal_node)
         if topomap.num_nodes < 2:
             raise ValueError("navigation needs a map of at least 2 nodes")
@@ -84,9 +90,11 @@ class EgoNavAgent:
         self.segmenter.reset()
         self.planner.reset()
         self.follower.reset()
+        self.guard.reset()
         self._last_command, self._last_track, self._turned_rad = Command.stop(), None, 0.0
         self._blocked_cycles = 0
         self._arrival_cycles = 0
+        self._reset_error = None
 
     def _replan(self, node: int) -> None:
         path = self.topomap.shortest_path(node, self.goal, weight="hops")
@@ -94,11 +102,22 @@ class EgoNavAgent:
         self.tracker = TRACKERS.make(loc.tracker, path, self.nodes, loc, path_views=views_along(self.topomap, path))
 
     # --------------------------------------------------------------------------------------- step
-    def step(self, obs: Observation) -> tuple[Command, StepTrace]:
-        if self.topomap is None:
-            raise RuntimeError("call reset(map, goal_node) before step()")
+    def step(self, obs: Observation, *, now_s: float | None = None) -> tuple[Command, StepTrace]:
+        """One control cycle on ``obs``. ``now_s`` is the controller's clock in the observation's time base
+        (the age check of the sensor guard needs it; without it the observation counts as fresh)."""
+        if self._reset_error is not None:
+            raise RuntimeError(self._reset_error)
+        if not isinstance(obs, Observation):
+            raise TypeError(f"step() takes an Observation, got {type(obs).__name__}")
         ms: dict[str, float] = {}
         t0 = time.perf_counter()
+        depth = clean_depth(obs.depth)
+        if depth is not obs.depth:
+            obs = dataclasses.replace(obs, depth=depth)
+        moving = abs(self._last_command.v_mps) > 1e-3 or abs(self._last_command.omega_radps) > 1e-3
+        fault = self.guard.check(obs, moving=moving, now_s=now_s)
+        if fault is not None:
+            return self._hold(obs, fault, ms)
         descriptor = self.vpr.describe([obs.rgb])[0]
         if self.tracker is None:
             self._replan(self.localizer.match(descriptor[None]).node)
@@ -128,6 +147,16 @@ class EgoNavAgent:
         self.recovery.record(command)
         self._last_command = command
         return command, StepTrace(obs.time_s, Phase.TRACKING, command, track, stage_ms=ms, **trace_parts)
+
+    def _hold(self, obs: Observation, fault: SensorFault, ms: dict) -> tuple[Command, StepTrace]:
+        """Stand still: no stage sees this observation; speed ramps up from zero once data is valid again.
+        Time that went backwards (a restarted camera) also clears the predictor's frame history."""
+        if fault.kind == "time-backwards":
+            self.predictor.reset()
+        self.follower.reset()
+        self._last_command = Command.stop()
+        return self._last_command, StepTrace(obs.time_s, Phase.HOLDING, self._last_command, stage_ms=ms,
+                                             hold_reason=fault.message)
 
     def _poses(self, track: TrackStep) -> tuple[Pose2D, Pose2D, int]:
         """The robot's assumed pose (the matched node's position with the heading of the view that matched,

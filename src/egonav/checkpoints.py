@@ -113,9 +113,10 @@ def load_state_dict_file(path: str | Path, *, model_key: str = "model") -> dict[
         raise CheckpointError(f"{path}: checkpoint file does not exist")
     try:
         obj = torch.load(path, map_location="cpu", weights_only=True)
-    except (pickle.UnpicklingError, RuntimeError, AttributeError, TypeError, OSError, EOFError, ValueError) as err:
-        if not zipfile.is_zipfile(path):
-            raise CheckpointError(f"{path}: not a readable torch checkpoint (truncated or corrupt?): {err}") from None
+    except (pickle.UnpicklingError, RuntimeError, AttributeError, TypeError, OSError, EOFError, ValueError):
+        if not zipfile.is_zipfile(path):  # torch's own message advises unsafe loading: not passed on
+            raise CheckpointError(f"{path}: not a readable torch checkpoint (truncated, corrupt, or not a "
+                                  "checkpoint file)") from None
         try:
             obj = _load_pickled_model(path)
         except (zipfile.BadZipFile, KeyError, pickle.UnpicklingError, EOFError, StopIteration) as err2:

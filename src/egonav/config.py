@@ -23,6 +23,7 @@ from egonav.perception import PerceptionConfig
 from egonav.planner import ModulationConfig, PlannerConfig
 from egonav.prediction import PredictionConfig
 from egonav.refinement import RefinementConfig
+from egonav.safety import SafetyConfig
 from egonav.topomap.build import MapBuildConfig
 from egonav.vpr import VprConfig
 
@@ -53,6 +54,7 @@ class AgentConfig(StageConfig):
     refinement: RefinementConfig = dataclasses.field(default_factory=RefinementConfig)
     planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
     modulation: ModulationConfig = dataclasses.field(default_factory=ModulationConfig)
+    safety: SafetyConfig = dataclasses.field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -115,15 +117,31 @@ def preset(name: str) -> AgentConfig:
     return config_from_mapping(AgentConfig, _nest(PRESETS[name]))
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key given twice in one mapping (YAML would keep the last silently)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(None, None, f"key {key!r} is given twice (first on line "
+                                                        f"{seen[key] + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+
 def _read_yaml(path: Path) -> dict[str, Any]:
     try:
         text = path.read_text()
     except OSError as err:
         raise ConfigError("<file>", f"cannot read {path}: {err.strerror or err}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as err:
-        raise ConfigError("<file>", f"{path} is not valid YAML: {err}") from None
+        mark = getattr(err, "problem_mark", None)
+        where = f" (line {mark.line + 1}, column {mark.column + 1})" if mark is not None else ""
+        raise ConfigError("<file>", f"{path} is not valid YAML: {getattr(err, 'problem', None) or err}{where}") from None
     data = {} if data is None else data
     if not isinstance(data, Mapping):
         raise ConfigError("<root>", f"{path}: expected a mapping of sections, got {type(data).__name__}")

@@ -9,15 +9,18 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
 
-__all__ = ["atomic_path", "atomic_write"]
+__all__ = ["atomic_path", "atomic_write", "require_writable"]
 
 
 @contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A hidden temporary path beside ``path`` to write to (for writers that take a file name); moved onto
-    ``path`` when the block ends, removed when it raises. The parent folder is created."""
+    ``path`` when the block ends, removed when it raises. The parent folder is created, and temporary files
+    that an interrupted earlier write of ``path`` left are removed (one writer per file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    for debris in path.parent.glob(f".{path.name}.*.tmp"):  # left by an interrupted earlier write
+        debris.unlink(missing_ok=True)
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
     try:
         yield tmp
@@ -33,3 +36,15 @@ def atomic_write(path: str | os.PathLike, mode: str = "wb") -> Iterator[IO]:
         yield f
         f.flush()
         os.fsync(f.fileno())
+
+
+def require_writable(path: str | os.PathLike) -> None:
+    """Raise PermissionError naming ``path`` unless a file or folder can be written there (checked on the
+    nearest existing ancestor, so long work can be refused before it starts)."""
+    target = Path(path)
+    existing = next(p for p in (target, *target.parents) if p.exists())
+    if existing.exists() and not existing.is_dir() and existing != target:
+        raise PermissionError(f"{target}: cannot be written ({existing} is a file, not a folder)")
+    folder = existing if existing.is_dir() else existing.parent
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise PermissionError(f"{target}: cannot be written (no write permission in {folder})")

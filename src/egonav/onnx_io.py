@@ -40,4 +40,7 @@ def ort_session(path: str | Path, threads: int = 2, providers: list[str] | None 
     options = ort.SessionOptions()
     options.intra_op_num_threads = threads
     options.inter_op_num_threads = 1
-    return ort.InferenceSession(str(path), options, providers=providers or ["CPUExecutionProvider"])
+    try:
+        return ort.InferenceSession(str(path), options, providers=providers or ["CPUExecutionProvider"])
+    except Exception as err:  # onnxruntime raises its own exception types (InvalidProtobuf, Fail, …)
+        raise ValueError(f"{path}: not a readable ONNX model ({str(err).splitlines()[0]})") from None

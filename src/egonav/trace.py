@@ -25,9 +25,10 @@ STAGES = ("localization", "prediction", "perception", "refinement", "planning")
 
 
 class Phase(Enum):
-    """What the agent is doing: following Γ, or one of the recovery phases."""
+    """What the agent is doing: following Γ, holding still for its sensors, or one of the recovery phases."""
 
     TRACKING = "tracking"
+    HOLDING = "holding"
     BACKTRACKING = "backtracking"
     RELOCALIZING = "relocalizing"
     FAILED = "failed"
@@ -36,7 +37,8 @@ class Phase(Enum):
 @dataclass(frozen=True, eq=False)
 class StepTrace:
     """Everything one cycle computed. ``stage_ms`` holds the wall time (ms) of each stage that ran;
-    ``segmentation`` and ``grid`` are the perception results the refinement used (None when it did not run)."""
+    ``segmentation`` and ``grid`` are the perception results the refinement used (None when it did not run);
+    ``hold_reason`` says why the agent holds still (phase HOLDING) for its sensors."""
 
     time_s: float
     phase: Phase
@@ -54,3 +56,4 @@ class StepTrace:
     stage_ms: dict[str, float] = field(default_factory=dict)
     done: bool = False
     stop_reason: str | None = None
+    hold_reason: str | None = None

@@ -235,6 +235,8 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
         raise FileExistsError(f"{out_file} exists: pass --resume to continue it, or choose another --out")
     todo = [s for s in specs if (s.preset, s.resolved(options).digest, options.predictor, s.level, s.seed,
                                  options.dynamic, options.lighting_shift) not in done]
+    for config in {s.resolved(options).digest: s.resolved(options).config for s in todo}.values():
+        _agent(config, options.robot)  # a backend that cannot be built fails here, before any worker starts
     results: list[dict] = []
     from tqdm import tqdm
 

@@ -37,11 +37,17 @@ def _message(err: BaseException) -> str:
 
 
 class EgonavGroup(click.Group):
-    """A command group whose commands report :data:`USER_ERRORS` as one line instead of a traceback."""
+    """A command group whose commands report :data:`USER_ERRORS` and bad options as one line instead of a
+    traceback or a usage block."""
 
     def invoke(self, ctx: click.Context):
         try:
             return super().invoke(ctx)
+        except click.exceptions.NoArgsIsHelpError:
+            raise
+        except click.UsageError as err:
+            command = err.ctx.command_path if err.ctx is not None else "egonav"
+            fail(f"{command}: {err.format_message()} (see {command} --help)")
         except USER_ERRORS as err:
             fail(_message(err))
 

@@ -8,6 +8,7 @@ import click
 
 from egonav.cli._common import csv_list, path_option
 from egonav.cli.config import config_options
+from egonav.files import require_writable
 
 __all__ = ["bench", "demo", "report"]
 
@@ -18,7 +19,7 @@ _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME
 @click.command("bench")
 @click.option("--presets", default=None, help="Comma-separated presets [default: placenav,placenav-falco,egonav; "
               "with --config: the file's configuration alone].")
-@path_option("--config", "config_file", default=None, dir_okay=False, exists=True,
+@path_option("--config", "config_file", default=None, dir_okay=False,
              help="A YAML configuration to run (on each of --presets when given, else on its own base).")
 @click.option("--levels", default="short,medium,long", show_default=True, help="Comma-separated distance levels.")
 @click.option("--episodes", type=click.IntRange(min=1), default=30, show_default=True,
@@ -43,6 +44,7 @@ def bench(presets: str | None, config_file: Path | None, levels: str, episodes: 
                           [_integer(s, "--seeds") for s in csv_list(seeds)] or None, config_file)
     options = RunOptions(predictor=predictor, success_radius_m=success_radius, dynamic=dynamic,
                          lighting_shift=lighting_shift, cache_dir=str(out_dir / "cache"))
+    require_writable(out_dir)
     run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, resume=resume)
     click.echo(write_reports(read_results(out_dir / "results.jsonl"), out_dir))
 
@@ -81,4 +83,5 @@ def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predi
     """The main job: build a scene, collect its map, run one medium episode, print SR/SPL and latency, plot."""
     from egonav.bench.demo import run_demo
 
+    require_writable(out_dir)
     run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor, config_file=config_file)

@@ -14,7 +14,7 @@ __all__ = ["config_group", "config_options"]
 
 def config_options(f):
     """``--preset`` and ``--config``: a preset, with a YAML file on top (either alone)."""
-    f = path_option("--config", "config_file", default=None, dir_okay=False, exists=True,
+    f = path_option("--config", "config_file", default=None, dir_okay=False,
                     help="A YAML configuration on top of the preset (its own 'preset' key may pick the base).")(f)
     return click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
                         help="Base preset (default: the file's 'preset' key, else egonav).")(f)

@@ -8,7 +8,9 @@ import click
 import numpy as np
 
 from egonav.cli._common import family_option, path_option
+from egonav.files import require_writable
 from egonav.topomap import MapBuildConfig, TopoMap, build_topomap, load_topomap, read_recording, save_topomap
+from egonav.topomap.recording import DEFAULT_MAX_STEP_M
 
 __all__ = ["map_group", "vpr_group"]
 
@@ -30,11 +32,14 @@ def map_group() -> None:
               help="Travel between kept frames (m).")
 @click.option("--merge-radius", type=float, default=MapBuildConfig().merge_radius_m, show_default=True,
               help="Frames this close to an existing node merge into it as another view (m).")
+@click.option("--max-step-m", type=click.FloatRange(min=0.0, min_open=True), default=DEFAULT_MAX_STEP_M,
+              show_default=True, help="Refuse consecutive poses of one drive further apart than this (m).")
 def map_build(images_dir: Path, poses_csv: Path, depth_dir: Path | None, out_dir: Path,
-              node_spacing: float, merge_radius: float) -> None:
+              node_spacing: float, merge_radius: float, max_step_m: float) -> None:
     """Build a map from a folder of images and a CSV of poses."""
     config = MapBuildConfig(node_spacing_m=node_spacing, merge_radius_m=merge_radius)
-    sequences = read_recording(images_dir, poses_csv, depth_dir)
+    require_writable(out_dir)
+    sequences = read_recording(images_dir, poses_csv, depth_dir, max_step_m=max_step_m)
     topomap = build_topomap(sequences, config)
     save_topomap(topomap, out_dir)
     frames = sum(len(s) for s in sequences)
@@ -110,6 +115,7 @@ def map_collect(family: str, seed: int, out_dir: Path, lighting: str, pose_noise
     from egonav.sim.render import Lighting
 
     config = CollectionConfig(pose_noise_m=pose_noise)
+    require_writable(out_dir)  # before the tour is driven
     light = Lighting.shifted() if lighting == "shifted" else Lighting()
     topomap = collect_map(generate_scene(family, seed), config=config, lighting=light)
     save_topomap(topomap, out_dir)
@@ -131,6 +137,7 @@ def vpr_embed(backend: str, checkpoint: Path | None, out_file: Path, images: tup
     from egonav.files import atomic_write
     from egonav.topomap.io import read_rgb
 
+    require_writable(out_file)
     model = _descriptor(backend, checkpoint)
     vectors = model.describe([read_rgb(p) for p in images])
     with atomic_write(out_file) as f:

@@ -8,6 +8,7 @@ import click
 import numpy as np
 
 from egonav.cli._common import csv_list, path_option, size_hw
+from egonav.files import require_writable
 
 __all__ = ["dataset_group", "evaluate_group", "export_group", "segment", "train_group"]
 
@@ -37,6 +38,7 @@ def segment(backend: str, checkpoint: Path | None, traversable_classes: str, inp
     from egonav.perception import PerceptionConfig, make_segmenter
     from egonav.topomap.io import read_depth, read_rgb
 
+    require_writable(out_dir)
     rgb, depth = read_rgb(rgb_path), read_depth(depth_path)
     if depth.shape != rgb.shape[:2]:
         raise ValueError(f"depth is {depth.shape[1]}×{depth.shape[0]}, the image {rgb.shape[1]}×{rgb.shape[0]}")
@@ -80,6 +82,7 @@ def dataset_export(scenes: int, out_dir: Path, per_scene: int, seed: int, held_o
 
     from egonav.sim.dataset import export_dataset
 
+    require_writable(out_dir)
     bar = tqdm(total=scenes * per_scene, unit="trajectory")
     folders = export_dataset(out_dir, scenes, trajectories_per_scene=per_scene, seed=seed,
                              held_out=held_out, swerving=swerving,
@@ -111,6 +114,7 @@ def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, d
     from egonav.prediction.training import OFFICIAL_START, TrainConfig, train_gnm
 
     config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr, **(OFFICIAL_START if official_start else {}))
+    require_writable(out_file)
     train_gnm(data_dir, out_file, config, log=click.echo)
 
 
@@ -154,6 +158,7 @@ def export_gnm(checkpoint: str, out_file: Path) -> None:
     from egonav.prediction.gnm_sim import load_any_gnm
     from egonav.prediction.onnx_gnm import check_gnm_export, export_gnm_onnx
 
+    require_writable(out_file)
     model, metres_per_unit = load_any_gnm(checkpoint)
     export_gnm_onnx(model, out_file, metres_per_unit=metres_per_unit)
     click.echo(f"wrote {out_file}; onnxruntime vs torch on a random input: max |difference| "
@@ -170,6 +175,7 @@ def export_dformerv2(checkpoint: Path, input_size: str, out_file: Path) -> None:
     from egonav.perception.dformerv2_segmenter import check_dformerv2_export
 
     height, width = size_hw(input_size)
+    require_writable(out_file)
     model = load_dformerv2(checkpoint)
     export_dformerv2_onnx(model, out_file, height, width)
     gap, agree = check_dformerv2_export(model, out_file, height, width)
@@ -187,5 +193,6 @@ def export_gnm_sim(checkpoint: Path, data_dir: Path, out_file: Path) -> None:
     from egonav.prediction.gnm_sim import write_gnm_sim
     from egonav.sim.dataset import read_dataset_info
 
+    require_writable(out_file)
     path = write_gnm_sim(checkpoint, out_file, read_dataset_info(data_dir))
     click.echo(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB)")

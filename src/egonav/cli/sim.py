@@ -33,6 +33,8 @@ def sim_families() -> None:
               help="Camera views along the tour.")
 def sim_preview(family: str, seed: int, out_dir: Path, views: int) -> None:
     """Write a top-down PNG (boxes, free space, tour, map nodes) and camera views (RGB, depth, labels)."""
+    from egonav.files import require_writable
     from egonav.sim.preview import write_preview
 
+    require_writable(out_dir)
     click.echo(write_preview(family, seed, out_dir, views))

@@ -75,13 +75,21 @@ class PlanResult:
 def obstacle_cloud(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount, config: PlannerConfig) -> np.ndarray:
     """(M, 3) base-frame obstacle points from a depth image (every ``cloud_stride``-th row and column):
     height band (min_height, max_height), within the default horizon R0, one point per occupied
-    ``cell_m`` voxel (the voxel's centre)."""
+    ``cell_m`` voxel (the voxel's centre). Unknown is not free: a pixel without valid depth (NaN, inf,
+    ≤ 0) whose ray would meet the floor within R0 puts an obstacle point where it meets it, so no path
+    runs over floor the camera did not see."""
     stride = config.cloud_stride
     flat = np.asarray(depth, dtype=np.float32)[::stride, ::stride].ravel()
     with np.errstate(invalid="ignore"):
-        index = np.flatnonzero(flat > 0)  # NaN compares False
+        valid = (flat > 0) & np.isfinite(flat)  # NaN compares False
     rays = pixel_rays_base(camera.subsampled(stride, stride), mount)
-    points = flat[index, None] * rays[index] + mount.base_t_optical().astype(np.float32)
+    origin = mount.base_t_optical().astype(np.float32)
+    points = flat[valid, None] * rays[valid] + origin
+    unknown_rays = rays[~valid & (rays[:, 2] < 0)]
+    if len(unknown_rays):
+        floor = (-origin[2] / unknown_rays[:, 2])[:, None] * unknown_rays + origin
+        floor[:, 2] = 0.5 * (config.min_height_m + config.max_height_m)  # inside the height band
+        points = np.concatenate([points, floor])
     reach = config.horizon_r0_m
     nxy = int(np.ceil(2 * reach / config.cell_m))
     nz = int(np.ceil((config.max_height_m - config.min_height_m) / config.cell_m))
@@ -126,7 +134,20 @@ class FalcoPlanner:
         return path_lookup(scale, self.clearance_m(scale), c.cell_m, self.hfov_deg, c.fov_margin_deg, c.blind_range_m)
 
     def plan(self, points: np.ndarray, waypoint: np.ndarray, params: PlannerParams) -> PlanResult:
-        """Plan toward ``waypoint`` (x, y[, θ]) through obstacle ``points`` (M, 2 or 3), base frame."""
+        """Plan toward ``waypoint`` (x, y[, θ]) through obstacle ``points`` (M, 2 or 3), base frame.
+
+        Raises:
+            ValueError: ``points`` is not a finite (M, 2) or (M, 3) array (an unreadable cloud is no
+                evidence of free space).
+        """
+        if not isinstance(points, np.ndarray) or points.ndim != 2 or points.shape[1] not in (2, 3) \
+                or not np.issubdtype(points.dtype, np.number):
+            raise ValueError(f"obstacle points must be an (M, 2) or (M, 3) numeric array, got "
+                             f"{type(points).__name__} {getattr(points, 'shape', '')}")
+        if not np.isfinite(points).all():
+            bad = int(np.flatnonzero(~np.isfinite(points).all(axis=1))[0])
+            raise ValueError(f"obstacle point {bad} is not finite ({points[bad].tolist()}); drop invalid readings "
+                             "before planning (obstacle_cloud does)")
         wp = np.asarray(waypoint, dtype=float).ravel()[:2]
         if wp.size != 2 or not np.isfinite(wp).all():
             return PlanResult("invalid", np.zeros((0, 2)), params, 0, reason="waypoint is not finite")
@@ -137,9 +158,7 @@ class FalcoPlanner:
         if abs(bearing) > self.hfov_deg / 2.0 - self.config.fov_margin_deg:
             return PlanResult("turn", np.zeros((0, 2)), params, 0,
                               reason=f"waypoint at {bearing:.0f}° is outside the camera's view: turn toward it")
-        pts = np.asarray(points, dtype=float)
-        pts = pts.reshape(-1, pts.shape[-1])[:, :2] if pts.size else np.zeros((0, 2))
-        pts = pts[np.isfinite(pts).all(axis=1)]  # NaN points are dropped
+        pts = points[:, :2].astype(float)
         dist = np.hypot(pts[:, 0], pts[:, 1])
         scale, horizon = params.scale, params.horizon_m
         c = self.config

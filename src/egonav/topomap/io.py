@@ -40,6 +40,7 @@ __all__ = [
     "read_rgb",
     "save_descriptors",
     "save_topomap",
+    "write_depth_png",
 ]
 
 FORMAT_NAME = "egonav-topomap"
@@ -52,33 +53,66 @@ class MapFormatError(ValueError):
     """A map folder is missing, corrupt or inconsistent; the message names the file and the problem."""
 
 
+DEPTH_ENCODINGS = "16-bit PNG/TIFF in millimetres (0 = invalid) or .npy float32/float64 metres"
+MAX_PLAUSIBLE_MEDIAN_DEPTH_M = 20.0  # a larger median of a float depth file is millimetres, not metres
+
+
+def _open_image(path: Path, mode: str | None = None) -> tuple[np.ndarray, str]:
+    """(pixels, the file's mode) of a fully decoded image, converted to ``mode`` when given."""
+    try:
+        with Image.open(path) as img:
+            img.load()
+            return np.asarray(img.convert(mode) if mode else img), img.mode
+    except FileNotFoundError:
+        raise ValueError(f"{path}: no such image file") from None
+    except (UnidentifiedImageError, OSError, SyntaxError) as err:
+        raise ValueError(f"{path}: not a readable image (truncated or corrupt?): {err}") from None
+
+
 def read_rgb(path: Path) -> np.ndarray:
-    """An 8-bit RGB image file → H×W×3 uint8 (grey and RGBA are converted)."""
-    with Image.open(path) as img:
-        return np.asarray(img.convert("RGB"), dtype=np.uint8)
+    """An 8-bit RGB image file → H×W×3 uint8 (grey and RGBA are converted).
+
+    Raises:
+        ValueError: the file is missing, undecodable or truncated.
+    """
+    return _open_image(Path(path), "RGB")[0].astype(np.uint8, copy=False)
 
 
 def read_depth(path: Path) -> np.ndarray:
     """A depth file → H×W float32 metres, NaN invalid.
 
-    ``.npy``: float metres (0, negative, inf → NaN). ``.png``/``.tif``: 16-bit millimetres (0 → NaN).
+    Accepted: ``DEPTH_ENCODINGS``. ``.npy``: 0, negative, inf → NaN; integer arrays (millimetres?) and a
+    median above ``MAX_PLAUSIBLE_MEDIAN_DEPTH_M`` are refused. Images: 16-bit (0 → NaN); 8-bit is refused.
     """
     path = Path(path)
     if path.suffix == ".npy":
-        depth = np.load(path, allow_pickle=False).astype(np.float32)
+        try:
+            raw = np.load(path, allow_pickle=False)
+        except FileNotFoundError:
+            raise ValueError(f"{path}: no such depth file") from None
+        except (ValueError, OSError, EOFError) as err:
+            raise ValueError(f"{path}: not a readable .npy array (truncated or corrupt?): {err}") from None
+        if not np.issubdtype(raw.dtype, np.floating):
+            raise ValueError(f"{path}: .npy depth must be float metres, got {raw.dtype} (millimetres? accepted: "
+                             f"{DEPTH_ENCODINGS})")
+        depth = raw.astype(np.float32)
     else:
-        with Image.open(path) as img:
-            raw = np.asarray(img)
-        if raw.dtype not in (np.uint16, np.int32, np.uint32) and img.mode not in ("I;16", "I"):
-            raise ValueError(f"{path}: depth images must be 16-bit millimetres, got mode {img.mode}")
+        raw, mode = _open_image(path)
+        if raw.dtype not in (np.uint16, np.int32, np.uint32) and mode not in ("I;16", "I"):
+            raise ValueError(f"{path}: depth images must be 16-bit millimetres, got mode {mode} (accepted: "
+                             f"{DEPTH_ENCODINGS})")
         depth = raw.astype(np.float32) / DEPTH_PNG_SCALE
     if depth.ndim != 2:
         raise ValueError(f"{path}: depth must be a single-channel H×W image, got shape {depth.shape}")
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
+    if path.suffix == ".npy" and np.isfinite(depth).any() and np.nanmedian(depth) > MAX_PLAUSIBLE_MEDIAN_DEPTH_M:
+        raise ValueError(f"{path}: median depth {np.nanmedian(depth):.4g} m is implausible for metres (millimetres? "
+                         f"accepted: {DEPTH_ENCODINGS})")
     return depth
 
 
-def _write_depth_png(path: Path, depth: np.ndarray) -> None:
+def write_depth_png(path: Path, depth: np.ndarray) -> None:
+    """H×W metres (NaN invalid) → 16-bit PNG in millimetres (0 invalid), the encoding read_depth reads."""
     mm = np.where(np.isfinite(depth), np.clip(depth, 0.0, _MAX_DEPTH_PNG_M) * DEPTH_PNG_SCALE, 0.0)
     Image.fromarray(np.round(mm).astype(np.uint16)).save(path)
 
@@ -87,6 +121,8 @@ def save_topomap(topomap: TopoMap, map_dir: str | os.PathLike) -> Path:
     """Write ``topomap`` to ``map_dir`` atomically (replacing an existing map there)."""
     target = Path(map_dir)
     target.parent.mkdir(parents=True, exist_ok=True)
+    for debris in (*target.parent.glob(f".{target.name}.writing-*"), *target.parent.glob(f".{target.name}.old-*")):
+        shutil.rmtree(debris, ignore_errors=True)  # left by an interrupted earlier write (one writer per map)
     staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.writing-", dir=target.parent))
     try:
         _write_contents(topomap, staging)
@@ -118,7 +154,7 @@ def _write_contents(topomap: TopoMap, folder: Path) -> None:
             depth_name = ""
             if view.depth is not None:
                 depth_name = f"depth/{v:06d}.png"
-                _write_depth_png(folder / depth_name, view.depth)
+                write_depth_png(folder / depth_name, view.depth)
             w.writerow([v, int(node), view.sequence, view.frame, repr(view.timestamp_s), repr(view.yaw), rgb_name,
                         depth_name])
     descriptors = None
@@ -202,11 +238,14 @@ def _read_header(folder: Path) -> dict:
 def _read_table(path: Path, columns: list[str], expected_rows: int) -> list[dict[str, str]]:
     if not path.is_file():
         raise MapFormatError(f"{path}: missing")
-    with open(path, newline="") as f:
-        reader = csv.DictReader(f)
-        if reader.fieldnames != columns:
-            raise MapFormatError(f"{path}: header is {reader.fieldnames}, expected {columns}")
-        rows = list(reader)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            if reader.fieldnames != columns:
+                raise MapFormatError(f"{path}: header is {reader.fieldnames}, expected {columns}")
+            rows = list(reader)
+    except (UnicodeDecodeError, csv.Error) as err:
+        raise MapFormatError(f"{path}: not a readable UTF-8 CSV file ({err})") from None
     if len(rows) != expected_rows:
         raise MapFormatError(f"{path}: {len(rows)} rows, map.json says {expected_rows} (truncated or edited file?)")
     for i, row in enumerate(rows):
@@ -255,6 +294,11 @@ def load_topomap(map_dir: str | os.PathLike) -> TopoMap:
         if a == b:
             raise MapFormatError(f"{edges_path}: row {i + 2}: edge joins node {a} to itself")
         edges[i] = (a, b)
+    pairs = np.sort(edges, axis=1)
+    _, first, counts = np.unique(pairs, axis=0, return_index=True, return_counts=True)
+    if (counts > 1).any():
+        a, b = pairs[first[np.argmax(counts > 1)]]
+        raise MapFormatError(f"{edges_path}: edge ({a}, {b}) is listed more than once")
 
     views_path = folder / "views.csv"
     columns = ["view", "node", "sequence", "frame", "timestamp_s", "yaw", "rgb", "depth"]
@@ -291,12 +335,14 @@ def load_topomap(map_dir: str | os.PathLike) -> TopoMap:
 
 def _load_image(folder: Path, name: str, reader, what: str) -> np.ndarray:
     path = folder / name
+    if Path(name).is_absolute() or not path.resolve().is_relative_to(folder.resolve()):
+        raise MapFormatError(f"{folder / 'views.csv'}: {what} path {name!r} lies outside the map folder")
     if not path.is_file():
         raise MapFormatError(f"{path}: missing ({what})")
     try:
         return reader(path)
-    except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as err:
-        raise MapFormatError(f"{path}: cannot be decoded ({what}): {err}") from None
+    except ValueError as err:
+        raise MapFormatError(f"{path}: cannot be decoded ({what}): {str(err).removeprefix(f'{path}: ')}") from None
 
 
 def _load_descriptors(folder: Path, meta: dict | None, num_views: int) -> DescriptorSet | None:
