@@ -24,3 +24,20 @@ def loop_map(loop_recording):
 @pytest.fixture
 def rng():
     return np.random.default_rng(0)
+
+
+def small_sim_episode(cache_dir, seed: int):
+    """(agent, env, world, episode) of the full egonav preset on short episode ``seed`` with a 160×120 camera."""
+    from egonav.agent import EgoNavAgent
+    from egonav.bench.runner import RunOptions, find_episode
+    from egonav.config import preset
+    from egonav.sim.env import NavigationEnv
+    from egonav.sim.robot import RobotConfig
+    from egonav.vpr import make_descriptor
+
+    robot = RobotConfig(width_px=160, height_px=120)
+    options = RunOptions(cache_dir=str(cache_dir), robot=robot)
+    config = preset("egonav")
+    episode, world = find_episode("short", seed, options, make_descriptor(config.vpr))
+    env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free)
+    return EgoNavAgent(config, robot.camera(), robot.mount()), env, world, episode

@@ -102,3 +102,14 @@ def test_a_duplicated_yaml_section_is_refused(tmp_path):
 def test_a_non_positive_success_radius_is_refused(tmp_path):
     result = CliRunner().invoke(main, ["bench", "--success-radius", "0", "--out", str(tmp_path / "r")])
     _one_line_error(result, "success radius must be > 0")
+
+
+def test_empty_preset_and_level_lists_are_refused(tmp_path):
+    _one_line_error(CliRunner().invoke(main, ["bench", "--presets", " , ", "--out", str(tmp_path)]), "--presets")
+    _one_line_error(CliRunner().invoke(main, ["bench", "--levels", "", "--out", str(tmp_path)]), "one level")
+
+
+def test_map_collect_refuses_an_unwritable_output_before_driving(tmp_path):
+    (tmp_path / "file").write_text("")
+    result = CliRunner().invoke(main, ["map", "collect", "--family", "bedroom", "--out", str(tmp_path / "file" / "m")])
+    _one_line_error(result, "is a file, not a folder")

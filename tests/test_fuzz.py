@@ -18,6 +18,7 @@ from egonav.observation import Command, Observation
 from egonav.params import ConfigError
 from egonav.registry import UnknownBackendError
 from egonav.topomap import MapFormatError, RecordingError, load_topomap, read_recording, save_topomap
+from tests.conftest import small_sim_episode
 
 SMALL, LARGE = 40, 1200
 UNUSABLE = ("nan", "inf", "zero", "negative", "millimetres", "huge")
@@ -34,22 +35,12 @@ def _settings(examples: int):
 
 @pytest.fixture(scope="module")
 def scene(tmp_path_factory):
-    from egonav.agent import EgoNavAgent
-    from egonav.bench.runner import RunOptions, find_episode
-    from egonav.config import preset
-    from egonav.sim.env import NavigationEnv
-    from egonav.sim.robot import RobotConfig
-    from egonav.vpr import make_descriptor
-
-    robot = RobotConfig(width_px=160, height_px=120)
-    options = RunOptions(cache_dir=str(tmp_path_factory.mktemp("fuzz")), robot=robot)
-    config = preset("egonav")
-    episode, world = find_episode("short", 2, options, make_descriptor(config.vpr))
-    env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free)
+    """The agent, the map, the episode and four real frames of it (driving straight)."""
+    agent, env, world, episode = small_sim_episode(tmp_path_factory.mktemp("fuzz"), seed=2)
     frames = [env.reset()]
     for _ in range(3):
         frames.append(env.step(Command(0.3, 0.0))[0])
-    return EgoNavAgent(config, robot.camera(), robot.mount()), world, episode, frames
+    return agent, world, episode, frames
 
 
 def _depth(kind: str, real: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -97,17 +88,32 @@ def _run_steps(scene, cases, seed: int) -> tuple[int, int]:
     return len(cases), stops
 
 
+@pytest.fixture(scope="module")
+def tally():
+    """Counts of the fuzzed episodes, printed at the end (run with -s to see them)."""
+    counts = {"episodes": 0, "steps": 0, "stops on unusable depth": 0}
+    yield counts
+    print("\nfuzzed observations: " + ", ".join(f"{v} {k}" for k, v in counts.items()) + ", 0 escapes")
+
+
+def _tallied(scene, tally, cases, seed) -> None:
+    steps, stops = _run_steps(scene, cases, seed)
+    tally["episodes"] += 1
+    tally["steps"] += steps
+    tally["stops on unusable depth"] += stops
+
+
 @_settings(SMALL)
 @given(cases=step_cases, seed=st.integers(0, 2**16))
-def test_fuzzed_observations_never_escape_and_stop_on_unusable_depth(scene, cases, seed):
-    _run_steps(scene, cases, seed)
+def test_fuzzed_observations_never_escape_and_stop_on_unusable_depth(scene, tally, cases, seed):
+    _tallied(scene, tally, cases, seed)
 
 
 @pytest.mark.slow
 @_settings(LARGE)
 @given(cases=step_cases, seed=st.integers(0, 2**16))
-def test_fuzzed_observations_large(scene, cases, seed):
-    _run_steps(scene, cases, seed)
+def test_fuzzed_observations_large(scene, tally, cases, seed):
+    _tallied(scene, tally, cases, seed)
 
 
 @_settings(SMALL)

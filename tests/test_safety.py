@@ -8,6 +8,7 @@ import pytest
 from egonav.check import DEFAULT_CAMERA, DEFAULT_MOUNT, synthetic_frame
 from egonav.observation import Observation
 from egonav.safety import SafetyConfig, SensorGuard, clean_depth, planning_view_mask
+from tests.conftest import small_sim_episode
 
 FRAME = synthetic_frame()
 
@@ -100,20 +101,7 @@ def test_a_camera_that_sees_no_floor_is_refused_at_construction():
 
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory):
-    from egonav.agent import EgoNavAgent
-    from egonav.bench.runner import RunOptions, find_episode
-    from egonav.config import preset
-    from egonav.sim.env import NavigationEnv
-    from egonav.sim.robot import RobotConfig
-    from egonav.vpr import make_descriptor
-
-    robot = RobotConfig(width_px=160, height_px=120)
-    options = RunOptions(cache_dir=str(tmp_path_factory.mktemp("safety")), robot=robot)
-    config = preset("egonav")
-    ep, world = find_episode("short", 1, options, make_descriptor(config.vpr))
-    env = NavigationEnv(world.scene, ep, robot, renderer=world.renderer, free=world.free)
-    agent = EgoNavAgent(config, robot.camera(), robot.mount())
-    return agent, env, world, ep
+    return small_sim_episode(tmp_path_factory.mktemp("safety"), seed=1)
 
 
 def _drive(agent, env, world, ep, steps):

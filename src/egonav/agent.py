@@ -8,13 +8,15 @@ the wall time of each stage. It never knows the robot's metric pose: only the ma
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
+from collections.abc import Callable
 
 import numpy as np
 
 from egonav.config import AgentConfig, preset, require_implemented
 from egonav.geometry import CameraMount, PinholeCamera, Pose2D
-from egonav.localization import TRACKERS, Recovery, SequenceLocalizer, TrackStep, views_along
+from egonav.localization import TRACKERS, Recovery, SequenceLocalizer, Tracker, TrackStep, views_along
 from egonav.observation import Command, Observation
 from egonav.perception import make_segmenter
 from egonav.perception.base import Segmenter
@@ -49,8 +51,10 @@ class EgoNavAgent:
 
     def __init__(self, config: AgentConfig, camera: PinholeCamera, mount: CameraMount, *,
                  descriptor: DescriptorBackend | None = None, predictor: WaypointPredictor | None = None,
-                 segmenter: Segmenter | None = None, control_period_s: float = 0.2) -> None:
-        """Build the stages ``config`` selects (from the registries) unless they are given built; one agent
+                 segmenter: Segmenter | None = None, tracker_factory: Callable[..., Tracker] | None = None,
+                 control_period_s: float = 0.2) -> None:
+        """Build the stages ``config`` selects (from the registries) unless they are given built (a tracker
+        is built at every replan: ``tracker_factory`` takes the registry's factory signature); one agent
         serves any number of episodes (:meth:`reset` starts one)."""
         require_implemented(config)
         self.config, self.camera, self.mount = config, camera, mount
@@ -60,6 +64,7 @@ class EgoNavAgent:
         self.segmenter = segmenter or make_segmenter(config.perception, camera, mount)
         self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
         self.follower = PathFollower(config.planner, control_period_s)
+        self.tracker_factory = tracker_factory or functools.partial(TRACKERS.make, config.localization.tracker)
         self.guard = SensorGuard(config.safety, camera, mount, config.planner.horizon_r0_m)
         self._stuck_cycles = round(config.planner.stuck_timeout_s / control_period_s)
         self._arrival_limit_cycles = round(config.localization.arrival_timeout_s / control_period_s)
@@ -98,8 +103,8 @@ class EgoNavAgent:
 
     def _replan(self, node: int) -> None:
         path = self.topomap.shortest_path(node, self.goal, weight="hops")
-        loc = self.config.localization
-        self.tracker = TRACKERS.make(loc.tracker, path, self.nodes, loc, path_views=views_along(self.topomap, path))
+        self.tracker = self.tracker_factory(path, self.nodes, self.config.localization,
+                                            path_views=views_along(self.topomap, path))
 
     # --------------------------------------------------------------------------------------- step
     def step(self, obs: Observation, *, now_s: float | None = None) -> tuple[Command, StepTrace]:
@@ -164,7 +169,8 @@ class EgoNavAgent:
         faces the way from the matched node (the image given to the predictor)."""
         tm = self.topomap
         x, y = tm.poses[track.matched_node, :2]
-        matched = Pose2D(float(x), float(y), tm.views[track.matched_view].yaw + self._turned_rad)
+        heading = tm.views[track.matched_view].yaw if track.heading_rad is None else track.heading_rad
+        matched = Pose2D(float(x), float(y), heading + self._turned_rad)
         sx, sy = tm.poses[track.subgoal_node, :2]
         bearing = np.arctan2(sy - y, sx - x) if np.hypot(sx - x, sy - y) > 1e-6 else matched.yaw
         best = tm.view_facing(track.subgoal_node, bearing)
@@ -220,7 +226,7 @@ class EgoNavAgent:
         matched, subgoal, subgoal_view = self._poses(track)
         self.predictor.push(obs.rgb, obs.time_s)
         # within the compass's range the matched image tells the heading; beyond it the commanded turn does
-        compass = abs(self._turned_rad) < c.prediction.compass_range_rad
+        compass = track.heading_rad is None and abs(self._turned_rad) < c.prediction.compass_range_rad
         if compass:
             matched = Pose2D(matched.x, matched.y, matched.yaw - self._turned_rad)
         query = SubgoalQuery(self.topomap.views[subgoal_view].rgb, matched, subgoal,

@@ -139,6 +139,8 @@ class TrackStep:
     """One tracking cycle. Indices are positions along Γ; nodes are map node ids.
 
     ``jump`` is True when m_raw exceeded m_prev by more than j_max (the index was not moved then).
+    ``heading_rad`` is the robot's heading in the map frame where the tracker knows it (the benchmark's
+    localization oracle); None: the agent takes the matched view's heading.
     """
 
     m_raw: int
@@ -150,6 +152,7 @@ class TrackStep:
     similarity: float
     jump: bool
     reached_goal: bool
+    heading_rad: float | None = None
 
 
 def views_along(topomap: TopoMap, path: np.ndarray, tolerance_rad: float = np.pi / 2) -> list[np.ndarray]:

@@ -65,7 +65,8 @@ def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str]
         save_refinement_panel(out_dir / f"step{k}_refinement.png", frame.rgb, trace.segmentation, trace.grid,
                               trace.refinement, f"t = {trace.time_s:.1f} s")
     write_reports([record], out_dir)
-    echo(f"episode: {'SUCCESS' if record['success'] else 'FAILURE'} ({record['stop_reason']}); final distance "
+    verdict = "SUCCESS" if record["success"] else f"FAILURE, cause {record['failure_cause']}"
+    echo(f"episode: {verdict} ({record['stop_reason']}); final distance "
          f"{record['final_distance_m']:.2f} m; driven {record['path_length_m']:.1f} m in {record['steps']} steps; "
          f"SR {100 * record['success']:.0f} %, SPL {100 * record['spl']:.1f} % "
          f"(success radius {options.success_radius_m:g} m)")

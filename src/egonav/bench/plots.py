@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from egonav.bench.report import row_name
 from egonav.sim.freespace import FreeSpace
 from egonav.sim.layouts import generate_scene
 from egonav.sim.robot import RobotConfig
@@ -31,12 +32,13 @@ def save_episode_plots(records: list[dict], run_dir: Path, robot: RobotConfig | 
             map_dir = run_dir / "cache" / "maps" / f"{r['scene']}-{robot.width_px}x{robot.height_px}"
             worlds[r["scene"]] = (scene, FreeSpace.from_scene(scene, robot.radius_m, robot.height_m), load_topomap(map_dir))
         scene, free, topomap = worlds[r["scene"]]
-        outcome = "success" if r["success"] else r["stop_reason"]
-        name = f"{r['preset']}_{r['level']}_{r['seed']:03d}{'_dyn' if r['dynamic'] else ''}.png"
+        outcome = "success" if r["success"] else r.get("failure_cause") or r["stop_reason"]
+        oracle = f"_oracle-{r['oracle']}" if r.get("oracle") else ""
+        name = f"{r['preset']}{oracle}_{r['level']}_{r['seed']:03d}{'_dyn' if r['dynamic'] else ''}.png"
         save_trajectory_plot(out / name, scene, free, topomap, np.array(r["route"], dtype=int),
                              np.array(r["trajectory"]), np.array(r["collision_xy"]).reshape(-1, 2),
                              topomap.poses[r["goal_node"], :2],
-                             f"{r['preset']} · {r['level']} seed {r['seed']} · {r['scene']} · {outcome}, "
-                             f"SPL {r['spl']:.2f}")
+                             f"{row_name(r)} · {r['level']} seed {r['seed']} · {r['scene']} · {outcome}, "
+                             f"SPL {r['spl']:.2f}", failure_xy=r.get("failure_xy"))
         count += 1
     return count

@@ -12,10 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from egonav.bench.attribution import FAILURE_CAUSES
 from egonav.bench.metrics import summarise
 from egonav.trace import STAGES
 
-__all__ = ["write_reports"]
+__all__ = ["failure_table", "row_name", "write_reports"]
 
 LEVEL_ORDER = ("short", "medium", "long")
 LEVEL_NAMES = {"short": "< 10 m", "medium": "10–20 m", "long": "> 20 m"}
@@ -42,9 +43,38 @@ def _write(out: Path, name: str, title: str, header: list[str], rows: list[list[
     return text
 
 
+def row_name(record: dict) -> str:
+    """A record's row in the tables: its configuration, marked when a diagnostic oracle ran."""
+    oracle = record.get("oracle")
+    return f"{record['preset']} [oracle: {oracle}]" if oracle else record["preset"]
+
+
+def _order(name: str) -> tuple[int, str]:
+    base = name.split(" [", 1)[0]
+    known = PROGRESSIVE + ENERGY
+    return (known.index(base) if base in known else len(known), name)
+
+
+def failure_table(records: list[dict]) -> tuple[list[str], list[list[str]]]:
+    """(header, rows): per configuration and level, the episodes, successes and each failure cause."""
+    header = ["preset", "level", "n", "success", *FAILURE_CAUSES]
+    groups = defaultdict(list)
+    for r in records:
+        if "failure_cause" in r:
+            groups[(r["preset"], r["level"])].append(r)
+    rows = []
+    for (name, level) in sorted(groups, key=lambda k: (_order(k[0]), LEVEL_ORDER.index(k[1]))):
+        group = groups[(name, level)]
+        causes = [r["failure_cause"] for r in group]
+        rows.append([name, level, str(len(group)), str(sum(r["success"] for r in group)),
+                     *(str(causes.count(c)) for c in FAILURE_CAUSES)])
+    return header, rows
+
+
 def write_reports(records: list[dict], out: Path) -> str:
     """Write every table that the records support into ``out`` (Markdown + CSV); return the Markdown."""
     out.mkdir(parents=True, exist_ok=True)
+    records = [{**r, "preset": row_name(r)} for r in records]
     radius = sorted({r["success_radius_m"] for r in records})
     note = (f"SR % [95 % Wilson interval] / SPL %, success radius {', '.join(f'{x:g} m' for x in radius)}; "
             f"predictor(s): {', '.join(sorted({r['predictor'] for r in records}))}.")
@@ -52,7 +82,7 @@ def write_reports(records: list[dict], out: Path) -> str:
     for r in records:
         by[(r["preset"], r["level"], r["dynamic"], r["lighting_shift"])].append(r)
     static = [r for r in records if not r["dynamic"]]
-    presets = sorted({r["preset"] for r in static}, key=lambda p: (PROGRESSIVE + ENERGY + (p,)).index(p))
+    presets = sorted({r["preset"] for r in static}, key=_order)
     levels = [lv for lv in LEVEL_ORDER if any(r["level"] == lv for r in static)]
     parts = []
     for shift in sorted({r["lighting_shift"] for r in static}):
@@ -89,6 +119,11 @@ def write_reports(records: list[dict], out: Path) -> str:
                          _cell(summarise([r for r in dynamic if r["preset"] == p and r["level"] == "medium"]))])
         parts.append(_write(out, "table7_dynamic", "Table VII: static vs dynamic obstacles (10–20 m)",
                             ["preset", "static", "dynamic"], rows, note))
+    header, rows = failure_table(records)
+    if rows:
+        parts.append(_write(out, "failures", "How the episodes failed (egonav.bench.attribution)", header, rows,
+                            "Episodes per configuration and level: successes, then failures by cause "
+                            "(docs/benchmark.md defines each)."))
     text = "\n".join(parts)
     (out / "tables.md").write_text(text)
     return text

@@ -9,6 +9,7 @@ topological graph, p the driven length.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import multiprocessing as mp
@@ -20,7 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from egonav.agent import EgoNavAgent
+from egonav.bench.attribution import attribute_failure
 from egonav.bench.metrics import is_success, spl
+from egonav.bench.oracles import ORACLES, LocalizationOracle, Truth, WaypointOracle
 from egonav.bench.world import World, load_world
 from egonav.config import AgentConfig, ResolvedConfig, config_digest, resolve_config
 from egonav.observation import Observation
@@ -64,8 +67,11 @@ class RunOptions:
     cache_dir: str | None = None
     keep_trajectory: bool = True
     robot: RobotConfig = field(default_factory=RobotConfig)
+    oracle: str | None = None
 
     def __post_init__(self) -> None:
+        if self.oracle is not None and self.oracle not in ORACLES:
+            raise ValueError(f"unknown oracle {self.oracle!r}; allowed: {', '.join(ORACLES)} (diagnostics only)")
         if not self.success_radius_m > 0:
             raise ValueError(f"the success radius must be > 0 m, got {self.success_radius_m}")
         predictor_overrides(self.predictor)  # an unknown predictor fails here, before any episode
@@ -96,19 +102,25 @@ def episode_specs(presets: list[str | None], levels: list[str], episodes: int, s
 
 def episode_key(record: dict) -> tuple:
     """What makes two records the same episode (``config_hash`` is None in records written before it was kept)."""
-    return (record["preset"], record.get("config_hash"), record["predictor"], record["level"], record["seed"],
-            record["dynamic"], record["lighting_shift"])
+    return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"], record["level"],
+            record["seed"], record["dynamic"], record["lighting_shift"])
 
 
 _WORLDS: dict[tuple, World] = {}
-_AGENTS: dict[tuple, EgoNavAgent] = {}
+_AGENTS: dict[tuple, tuple[EgoNavAgent, Truth]] = {}
 
 
-def _agent(config: AgentConfig, robot: RobotConfig) -> EgoNavAgent:
-    """This process's agent of ``config``: built (weights loaded) once, reset for every episode."""
-    key = (config_digest(config), robot)
+def _agent(config: AgentConfig, robot: RobotConfig, oracle: str | None = None) -> tuple[EgoNavAgent, Truth]:
+    """This process's agent of ``config`` (with the diagnostic ``oracle`` in place of a stage) and the truth
+    its oracle reads: built (weights loaded) once, reset for every episode."""
+    key = (config_digest(config), robot, oracle)
     if key not in _AGENTS:
-        _AGENTS[key] = EgoNavAgent(config, robot.camera(), robot.mount(), control_period_s=1.0 / robot.control_rate_hz)
+        truth = Truth()
+        stages = {"tracker_factory": functools.partial(LocalizationOracle, truth=truth)} if oracle == "localization" \
+            else {"predictor": WaypointOracle(truth)} if oracle == "waypoint" else {}
+        agent = EgoNavAgent(config, robot.camera(), robot.mount(), control_period_s=1.0 / robot.control_rate_hz,
+                            **stages)
+        _AGENTS[key] = (agent, truth)
     return _AGENTS[key]
 
 
@@ -152,8 +164,9 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     """Run one episode, calling ``on_step(observation, trace)`` after every agent step."""
     resolved = spec.resolved(options)
     config, robot = resolved.config, options.robot
-    agent = _agent(config, robot)
+    agent, truth = _agent(config, robot, options.oracle)
     episode, world = find_episode(spec.level, spec.seed, options, agent.vpr)
+    truth.free, truth.topomap = world.free, world.topomap
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free,
                         lighting=Lighting.shifted() if options.lighting_shift else Lighting())
     dt = agent.dt
@@ -163,8 +176,10 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     stage_ms: dict[str, list[float]] = {s: [] for s in STAGES}
     trajectory = [env.pose[:2].round(3).tolist()]
     stop_reason, recoveries, steps, info = "step limit", 0, 0, env.info()
+    geodesic = [info["distance_to_goal_m"]]
     previous_phase = Phase.TRACKING
     for steps in range(1, limit + 1):
+        truth.pose = env.pose.copy()
         command, trace = agent.step(obs)
         if on_step is not None:
             on_step(obs, trace)
@@ -178,6 +193,7 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
             break
         obs, info = env.step(command)
         trajectory.append(env.pose[:2].round(3).tolist())
+        geodesic.append(info["distance_to_goal_m"])
         if info["collided"]:
             stop_reason = "collision"
             break
@@ -185,8 +201,13 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     stopped = stop_reason not in ("collision", "step limit")
     success = is_success(stopped, final["euclidean_to_goal_m"], len(env.collisions), options.success_radius_m)
     path_length = final["path_length_m"]
+    failure = None if success else attribute_failure(
+        stop_reason=stop_reason, collision_kinds=[c.kind for c in env.collisions],
+        collision_xy=[c.xy for c in env.collisions], trajectory=np.array(trajectory), geodesic_to_goal_m=np.array(geodesic),
+        route_xy=world.topomap.poses[world.topomap.shortest_path(episode.start_node, episode.goal_node), :2],
+        final_distance_m=final["euclidean_to_goal_m"], success_radius_m=options.success_radius_m, control_period_s=dt)
     record = {
-        "preset": spec.preset, "config_hash": resolved.digest, "predictor": options.predictor,
+        "preset": spec.preset, "config_hash": resolved.digest, "oracle": options.oracle, "predictor": options.predictor,
         "level": spec.level, "seed": spec.seed,
         "scene": episode.scene_name, "dynamic": options.dynamic, "lighting_shift": options.lighting_shift,
         "success": success, "spl": spl(success, episode.map_path_m, path_length), "success_radius_m": options.success_radius_m,
@@ -195,6 +216,8 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
         "stop_reason": stop_reason, "recoveries": recoveries,
         "stage_ms": {s: float(np.mean(v)) if v else None for s, v in stage_ms.items()},
         "start_node": episode.start_node, "goal_node": episode.goal_node,
+        "failure_cause": None if failure is None else failure.cause,
+        "failure_xy": None if failure is None else list(failure.where_xy),
     }
     if options.keep_trajectory:
         record["trajectory"] = trajectory
@@ -233,10 +256,10 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
     done = {episode_key(r) for r in read_results(out_file)} if resume else set()
     if not resume and out_file.exists():
         raise FileExistsError(f"{out_file} exists: pass --resume to continue it, or choose another --out")
-    todo = [s for s in specs if (s.preset, s.resolved(options).digest, options.predictor, s.level, s.seed,
-                                 options.dynamic, options.lighting_shift) not in done]
+    todo = [s for s in specs if (s.preset, s.resolved(options).digest, options.oracle, options.predictor, s.level,
+                                 s.seed, options.dynamic, options.lighting_shift) not in done]
     for config in {s.resolved(options).digest: s.resolved(options).config for s in todo}.values():
-        _agent(config, options.robot)  # a backend that cannot be built fails here, before any worker starts
+        _agent(config, options.robot, options.oracle)  # a backend that cannot be built fails here, before any worker starts
     results: list[dict] = []
     from tqdm import tqdm
 

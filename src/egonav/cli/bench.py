@@ -12,6 +12,7 @@ from egonav.files import require_writable
 
 __all__ = ["bench", "demo", "report"]
 
+DEFAULT_PRESETS = ("placenav", "placenav-falco", "egonav")
 _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a predictor of "
                    "egonav.prediction.PREDICTORS (map-poses, gnm-sim, gnm:PATH, gnm-onnx:PATH, …)")
 
@@ -32,18 +33,23 @@ _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME
 @click.option("--lighting-shift", is_flag=True, help="Navigate under the shifted lighting (maps keep the default).")
 @click.option("--predictor", default="default", show_default=True, help=_PREDICTOR_HELP)
 @click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
+@click.option("--oracle", type=click.Choice(["localization", "waypoint"]), default=None,
+              help="Diagnostic only: ground truth in place of the localization (nearest node of Γ, true heading, no "
+                   "recovery) or of the predictor (1 m ahead on the geodesic to the subgoal); recorded per episode.")
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
           out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, predictor: str,
-          success_radius: float) -> None:
+          success_radius: float, oracle: str | None) -> None:
     """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
     from egonav.bench.report import write_reports
     from egonav.bench.runner import RunOptions, episode_specs, read_results, run_benchmark
 
-    default_presets = None if config_file is not None else "placenav,placenav-falco,egonav"
-    specs = episode_specs(csv_list(presets or default_presets) or [None], csv_list(levels), episodes,
+    if presets is not None and not csv_list(presets):
+        raise click.BadParameter("expected comma-separated preset names, got none", param_hint="--presets")
+    chosen = csv_list(presets) if presets is not None else [None] if config_file else list(DEFAULT_PRESETS)
+    specs = episode_specs(chosen, csv_list(levels), episodes,
                           [_integer(s, "--seeds") for s in csv_list(seeds)] or None, config_file)
     options = RunOptions(predictor=predictor, success_radius_m=success_radius, dynamic=dynamic,
-                         lighting_shift=lighting_shift, cache_dir=str(out_dir / "cache"))
+                         lighting_shift=lighting_shift, cache_dir=str(out_dir / "cache"), oracle=oracle)
     require_writable(out_dir)
     run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, resume=resume)
     click.echo(write_reports(read_results(out_dir / "results.jsonl"), out_dir))

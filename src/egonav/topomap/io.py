@@ -18,17 +18,17 @@ mid-write leaves the previous map intact.
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import os
 import shutil
-import tempfile
 import uuid
 from pathlib import Path
 
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from egonav.files import atomic_write
+from egonav.files import atomic_write, remove_debris, temporary_name
 from egonav.topomap.graph import DescriptorSet, MapView, TopoMap
 
 __all__ = [
@@ -121,9 +121,10 @@ def save_topomap(topomap: TopoMap, map_dir: str | os.PathLike) -> Path:
     """Write ``topomap`` to ``map_dir`` atomically (replacing an existing map there)."""
     target = Path(map_dir)
     target.parent.mkdir(parents=True, exist_ok=True)
-    for debris in (*target.parent.glob(f".{target.name}.writing-*"), *target.parent.glob(f".{target.name}.old-*")):
-        shutil.rmtree(debris, ignore_errors=True)  # left by an interrupted earlier write (one writer per map)
-    staging = Path(tempfile.mkdtemp(prefix=f".{target.name}.writing-", dir=target.parent))
+    remove_debris(target.parent, f".{target.name}.writing-")  # left by interrupted earlier writes
+    remove_debris(target.parent, f".{target.name}.old-")
+    staging = target.parent / temporary_name(f".{target.name}.writing-")
+    staging.mkdir()
     try:
         _write_contents(topomap, staging)
         _swap_into_place(staging, target)
@@ -188,16 +189,26 @@ def _write_json(path: Path, data: dict) -> None:
         json.dump(data, f, indent=2)
 
 
-def _swap_into_place(staging: Path, target: Path) -> None:
-    if not target.exists():
-        os.replace(staging, target)
-        return
-    if not (target / "map.json").exists():
-        raise FileExistsError(f"{target} exists and is not an egonav map; refusing to replace it")
-    retired = target.with_name(f".{target.name}.old-{uuid.uuid4().hex[:8]}")
-    os.replace(target, retired)
-    os.replace(staging, target)
-    shutil.rmtree(retired, ignore_errors=True)
+def _swap_into_place(staging: Path, target: Path, attempts: int = 20) -> None:
+    """Move the complete ``staging`` folder onto ``target``, retiring the map there; another process
+    writing the same map at the same time (benchmark workers) makes a round retry, never fail."""
+    for _ in range(attempts):
+        if target.exists():
+            if not (target / "map.json").exists():
+                raise FileExistsError(f"{target} exists and is not an egonav map; refusing to replace it")
+            retired = target.with_name(temporary_name(f".{target.name}.old-"))
+            try:
+                os.replace(target, retired)
+            except FileNotFoundError:
+                continue  # another writer moved it away first
+            shutil.rmtree(retired, ignore_errors=True)
+        try:
+            os.replace(staging, target)
+            return
+        except OSError as err:
+            if err.errno not in (errno.ENOTEMPTY, errno.EEXIST):
+                raise
+    raise OSError(f"{target}: could not be replaced in {attempts} attempts (other processes keep writing it)")
 
 
 def save_descriptors(map_dir: str | os.PathLike, descriptors: DescriptorSet) -> None:

@@ -15,8 +15,10 @@ __all__ = ["save_trajectory_plot"]
 
 
 def save_trajectory_plot(path: Path, scene: Scene, free: FreeSpace, topomap: TopoMap, route: np.ndarray,
-                         driven: np.ndarray, collisions: np.ndarray, goal_xy: np.ndarray, title: str) -> None:
-    """driven: (K, 2) world positions; collisions: (C, 2); route: node ids of Γ."""
+                         driven: np.ndarray, collisions: np.ndarray, goal_xy: np.ndarray, title: str, *,
+                         failure_xy=None) -> None:
+    """driven: (K, 2) world positions; collisions: (C, 2); route: node ids of Γ; failure_xy: where a failed
+    episode went wrong (egonav.bench.attribution), marked with a ring."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -29,5 +31,7 @@ def save_trajectory_plot(path: Path, scene: Scene, free: FreeSpace, topomap: Top
         ax.plot(*goal_xy, "*", color="gold", mec="k", ms=16, label="goal")
         if len(collisions):
             ax.plot(collisions[:, 0], collisions[:, 1], "x", color="red", ms=10, mew=2, label="collision")
+        if failure_xy is not None:
+            ax.plot(*failure_xy, "o", mfc="none", mec="magenta", ms=18, mew=2.5, label="went wrong here")
 
     save_topdown(path, scene, free, topomap=topomap, title=title, overlay=overlay)
