@@ -56,3 +56,26 @@ def test_demo_writes_its_figures_and_tables(tmp_path):
     assert "per-stage latency" in result.output and "SPL" in result.output
     for name in ("trajectory.png", "episode.gif", "step0_debug.png", "step0_refinement.png", "tables.md"):
         assert (tmp_path / name).exists(), name
+
+
+def test_bench_with_an_oracle_records_it_and_the_failure_cause(tmp_path):
+    result = CliRunner().invoke(main, ["bench", "--presets", "egonav", "--levels", "short", "--episodes", "1",
+                                       "--workers", "1", "--oracle", "localization", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    record = json.loads((tmp_path / "results.jsonl").read_text())
+    assert record["oracle"] == "localization" and "failure_cause" in record
+    assert (record["failure_cause"] is None) == record["success"]
+    assert "egonav [oracle: localization]" in (tmp_path / "table2_main.md").read_text()
+
+
+def test_the_failure_table_counts_causes_per_configuration_and_level(tmp_path):
+    records = [{**_record("egonav", "short", False, 0.0, seed), "failure_cause": cause, "oracle": None}
+               for seed, cause in enumerate(["stalled", "stalled", "false-arrival"])]
+    records.append({**_record("egonav", "short", True, 0.9, 3), "failure_cause": None, "oracle": None})
+    write_reports(records, tmp_path)
+    rows = (tmp_path / "failures.csv").read_text().splitlines()
+    assert rows[0].startswith("preset,level,n,success,collision-static")
+    header, row = rows[0].split(","), rows[1].split(",")
+    counts = dict(zip(header, row))
+    assert (counts["n"], counts["success"], counts["stalled"], counts["false-arrival"], counts["wandered"]) == \
+        ("4", "1", "2", "1", "0")

@@ -3,8 +3,9 @@
 They exist only in the benchmark (``egonav bench --oracle localization|waypoint``), are recorded in every
 result and are never a method preset: the agent under test never sees the true pose otherwise.
 
-* ``localization``: the tracker's match is the node of Γ nearest to the true position, the robot's
-  heading is the true heading, and no jump is ever reported (recovery never triggers).
+* ``localization``: Γ starts at the map node nearest to the true start, the tracker's match is the node
+  of Γ nearest to the true position, the robot's heading is the true heading, and no jump is ever
+  reported (recovery never triggers).
 * ``waypoint``: the predictor's waypoint is the point 1 m ahead along the free-space geodesic from the
   true position to the subgoal node.
 """

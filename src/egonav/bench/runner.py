@@ -170,7 +170,10 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free,
                         lighting=Lighting.shifted() if options.lighting_shift else Lighting())
     dt = agent.dt
-    agent.reset(world.topomap, episode.goal_node)
+    # the localization oracle also knows where the robot starts; otherwise the agent localizes itself
+    start = int(np.argmin(np.linalg.norm(world.topomap.poses[:, :2] - np.asarray(episode.start_pose[:2]), axis=1))) \
+        if options.oracle == "localization" else None
+    agent.reset(world.topomap, episode.goal_node, start_node=start)
     limit = int(math.ceil((options.step_limit_factor * episode.geodesic_m / config.planner.speed_v0_mps + 20.0) / dt))
     obs = env.reset()
     stage_ms: dict[str, list[float]] = {s: [] for s in STAGES}

@@ -34,8 +34,9 @@ _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME
 @click.option("--predictor", default="default", show_default=True, help=_PREDICTOR_HELP)
 @click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
 @click.option("--oracle", type=click.Choice(["localization", "waypoint"]), default=None,
-              help="Diagnostic only: ground truth in place of the localization (nearest node of Γ, true heading, no "
-                   "recovery) or of the predictor (1 m ahead on the geodesic to the subgoal); recorded per episode.")
+              help="Diagnostic only: ground truth in place of the localization (start node, nearest node of Γ, "
+                   "true heading, no recovery) or of the predictor (1 m ahead on the geodesic to the subgoal); "
+                   "recorded per episode.")
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
           out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, predictor: str,
           success_radius: float, oracle: str | None) -> None:
