@@ -51,11 +51,12 @@ def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str]
     record, episode, world = run.record, run.episode, run.world
     echo(f"scene {episode.scene_name}: {world.topomap.num_nodes} map nodes; start node {episode.start_node} → goal "
          f"node {episode.goal_node}, geodesic {episode.geodesic_m:.1f} m, route on the map {episode.map_path_m:.1f} m")
-    outcome = "success" if record["success"] else record["stop_reason"]
+    outcome = "success" if record["success"] else record["failure_cause"]
     save_trajectory_plot(out_dir / "trajectory.png", world.scene, world.free, world.topomap,
                          np.array(record["route"], dtype=int), np.array(record["trajectory"]),
                          np.array(record["collision_xy"]).reshape(-1, 2), np.array(episode.goal_xy),
-                         f"{resolved.name} · {episode.scene_name} · {outcome}, SPL {record['spl']:.2f}")
+                         f"{resolved.name} · {episode.scene_name} · {outcome}, SPL {record['spl']:.2f}",
+                         failure_xy=record["failure_xy"])
     save_gif(out_dir / "episode.gif", movie, fps=robot.control_rate_hz / MOVIE_EVERY)
     for k, (index, frame) in enumerate(frames[:: max(1, len(frames) // PANELS)][:PANELS]):
         trace = traces[index]

@@ -44,13 +44,15 @@ def _write(out: Path, name: str, title: str, header: list[str], rows: list[list[
 
 
 def row_name(record: dict) -> str:
-    """A record's row in the tables: its configuration, marked when a diagnostic oracle ran."""
+    """A record's row in the tables: its configuration, with the ``--predictor`` it ran with (unless the
+    configuration's own) and the diagnostic oracle, if any."""
+    name = record["preset"] if record["predictor"] == "default" else f"{record['preset']} ({record['predictor']})"
     oracle = record.get("oracle")
-    return f"{record['preset']} [oracle: {oracle}]" if oracle else record["preset"]
+    return f"{name} [oracle: {oracle}]" if oracle else name
 
 
 def _order(name: str) -> tuple[int, str]:
-    base = name.split(" [", 1)[0]
+    base = name.split(" ", 1)[0]
     known = PROGRESSIVE + ENERGY
     return (known.index(base) if base in known else len(known), name)
 
