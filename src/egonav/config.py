@@ -175,31 +175,34 @@ class ResolvedConfig:
         return ResolvedConfig(config, self.name, {**self.sources, **{k: source for k in overrides}})
 
 
+def _split_preset(data: Mapping[str, Any], preset_name: str | None, origin: str) -> tuple[str, dict[str, Any]]:
+    """(base preset, section overrides) of a parsed file or mapping whose optional ``preset`` key names the
+    base; an explicit ``preset_name`` must agree with it."""
+    data = dict(data)
+    named = data.pop("preset", None)
+    if named is not None and not isinstance(named, str):
+        raise ConfigError("preset", f"expected a preset name, got {named!r}; allowed: " + ", ".join(PRESETS))
+    if named is not None and preset_name is not None and named != preset_name:
+        raise ConfigError("preset", f"{origin} sets preset {named!r} but --preset is {preset_name!r}")
+    return preset_name or named or "egonav", data
+
+
 def resolve_config(preset_name: str | None = None, config_file: str | Path | None = None) -> ResolvedConfig:
     """The preset (default ``egonav``) with the YAML file on top, section by section.
 
     The file may name its base with a top-level ``preset`` key; given together with ``preset_name`` the two
     must agree. Unknown keys, wrong types and out-of-range values raise :class:`ConfigError`.
     """
-    data: dict[str, Any] = {}
-    explicit_preset = preset_name
-    if config_file is not None:
-        data = _read_yaml(Path(config_file))
-        in_file = data.pop("preset", None)
-        if in_file is not None and not isinstance(in_file, str):
-            raise ConfigError("preset", f"expected a preset name, got {in_file!r}; allowed: " + ", ".join(PRESETS))
-        if in_file is not None and preset_name is not None and in_file != preset_name:
-            raise ConfigError("preset", f"{config_file} sets preset {in_file!r} but --preset is {preset_name!r}")
-        preset_name = preset_name or in_file
-    base_name = preset_name or "egonav"
-    base = preset(base_name)
+    file_data = _read_yaml(Path(config_file)) if config_file is not None else {}
+    base_name, data = _split_preset(file_data, preset_name, str(config_file))
+    base = preset(base_name)  # an unknown name is a ConfigError listing the presets
     sources = {key: f"preset {base_name}" for key in PRESETS[base_name]}
     config = config_from_mapping(AgentConfig, data, base=base)
     if config_file is None:
         return ResolvedConfig(config, base_name, sources)
     sources.update({key: str(config_file) for key in _flat_keys(data)})
     name = Path(config_file).name
-    return ResolvedConfig(config, f"{explicit_preset}+{name}" if explicit_preset else name, sources)
+    return ResolvedConfig(config, f"{preset_name}+{name}" if preset_name else name, sources)
 
 
 def load_config(source: str | Path | Mapping[str, Any]) -> AgentConfig:
@@ -207,10 +210,7 @@ def load_config(source: str | Path | Mapping[str, Any]) -> AgentConfig:
     key picks the base configuration; the other keys override it section by section."""
     if not isinstance(source, Mapping):
         return resolve_config(config_file=source).config
-    data = dict(source)
-    base_name = data.pop("preset", "egonav")
-    if not isinstance(base_name, str):
-        raise ConfigError("preset", f"expected a preset name, got {base_name!r}; allowed: " + ", ".join(PRESETS))
+    base_name, data = _split_preset(source, None, "the mapping")
     return config_from_mapping(AgentConfig, data, base=preset(base_name))
 
 

@@ -259,10 +259,17 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
     done = {episode_key(r) for r in read_results(out_file)} if resume else set()
     if not resume and out_file.exists():
         raise FileExistsError(f"{out_file} exists: pass --resume to continue it, or choose another --out")
-    todo = [s for s in specs if (s.preset, s.resolved(options).digest, options.oracle, options.predictor, s.level,
-                                 s.seed, options.dynamic, options.lighting_shift) not in done]
-    for config in {s.resolved(options).digest: s.resolved(options).config for s in todo}.values():
-        _agent(config, options.robot, options.oracle)  # a backend that cannot be built fails here, before any worker starts
+    todo, configs = [], {}
+    for spec in specs:
+        resolved = spec.resolved(options)
+        key = episode_key({"preset": spec.preset, "config_hash": resolved.digest, "oracle": options.oracle,
+                           "predictor": options.predictor, "level": spec.level, "seed": spec.seed,
+                           "dynamic": options.dynamic, "lighting_shift": options.lighting_shift})
+        if key not in done:
+            todo.append(spec)
+            configs[resolved.digest] = resolved.config
+    for config in configs.values():  # a backend that cannot be built fails here, before any worker starts
+        _agent(config, options.robot, options.oracle)
     results: list[dict] = []
     from tqdm import tqdm
 
