@@ -16,9 +16,9 @@ from egonav.sim.robot import RobotConfig
 from egonav.sim.scene import Box, Scene, Semantic, WallPlan
 
 ROBOT = RobotConfig()
-MATS = {"floor": {"pattern": "checker", "colors": [[90, 80, 70], [110, 100, 90]], "seed": 1},
-        "wall": {"pattern": "noise", "colors": [[180, 180, 170], [200, 200, 190]], "seed": 2},
-        "door": {"pattern": "wood", "colors": [[120, 80, 40], [140, 100, 60]], "seed": 3}}
+MATS = {"floor": {"kind": "floor-tile", "colors": [[90, 80, 70], [110, 100, 90]], "seed": 1},
+        "wall": {"kind": "wall-paint", "colors": [[180, 180, 170], [200, 200, 190]], "seed": 2},
+        "door": {"kind": "door-wood", "colors": [[120, 80, 40], [140, 100, 60]], "seed": 3}}
 
 
 def _scene(plan: WallPlan, floor: tuple[float, float, float, float]) -> Scene:

@@ -11,7 +11,7 @@ from egonav.sim.render import Lighting, MujocoRenderer
 from egonav.sim.robot import RobotConfig
 from egonav.sim.scene import Box, Scene, Semantic
 
-PLAIN = {"pattern": "checker", "colors": [[200, 30, 30], [30, 200, 30]], "seed": 1}
+PLAIN = {"kind": "floor-tile", "colors": [[200, 30, 30], [30, 200, 30]], "seed": 1}
 
 
 def _wall_scene(distance_to_face: float = 2.95) -> Scene:

@@ -9,7 +9,7 @@ from egonav.sim.episodes import Episode, Person
 from egonav.sim.robot import RobotConfig, integrate_unicycle
 from egonav.sim.scene import Box, Scene, Semantic
 
-MAT = {"m": {"pattern": "plain", "colors": [[120, 120, 120], [130, 130, 130]], "seed": 0}}
+MAT = {"m": {"kind": "laminate", "colors": [[120, 120, 120], [130, 130, 130]], "seed": 0}}
 
 
 def test_unicycle_straight_and_quarter_circle():

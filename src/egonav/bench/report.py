@@ -45,8 +45,10 @@ def _write(out: Path, name: str, title: str, header: list[str], rows: list[list[
 
 def row_name(record: dict) -> str:
     """A record's row in the tables: its configuration, with the ``--predictor`` it ran with (unless the
-    configuration's own) and the diagnostic oracle, if any."""
+    configuration's own), the camera effects and the diagnostic oracle, if any."""
     name = record["preset"] if record["predictor"] == "default" else f"{record['preset']} ({record['predictor']})"
+    if record.get("camera_effects"):
+        name += " +camera-effects"
     oracle = record.get("oracle")
     return f"{name} [oracle: {oracle}]" if oracle else name
 

@@ -30,6 +30,7 @@ from egonav.observation import Observation
 from egonav.prediction import predictor_overrides
 from egonav.sim.env import NavigationEnv
 from egonav.sim.episodes import EVAL_SCENES, Episode, sample_episode, scene_order
+from egonav.sim.camera_effects import CameraEffects
 from egonav.sim.render import Lighting
 from egonav.sim.robot import RobotConfig
 from egonav.trace import STAGES, Phase, StepTrace
@@ -63,6 +64,7 @@ class RunOptions:
     success_radius_m: float = 1.0
     dynamic: bool = False
     lighting_shift: bool = False
+    camera_effects: bool = False
     step_limit_factor: float = 3.0
     cache_dir: str | None = None
     keep_trajectory: bool = True
@@ -103,7 +105,7 @@ def episode_specs(presets: list[str | None], levels: list[str], episodes: int, s
 def episode_key(record: dict) -> tuple:
     """What makes two records the same episode (``config_hash`` is None in records written before it was kept)."""
     return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"], record["level"],
-            record["seed"], record["dynamic"], record["lighting_shift"])
+            record["seed"], record["dynamic"], record["lighting_shift"], record.get("camera_effects", False))
 
 
 _WORLDS: dict[tuple, World] = {}
@@ -168,7 +170,8 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     episode, world = find_episode(spec.level, spec.seed, options, agent.vpr)
     truth.free, truth.topomap = world.free, world.topomap
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free,
-                        lighting=Lighting.shifted() if options.lighting_shift else Lighting())
+                        lighting=Lighting.shifted() if options.lighting_shift else Lighting(),
+                        effects=CameraEffects() if options.camera_effects else None)
     dt = agent.dt
     # the localization oracle also knows where the robot starts; otherwise the agent localizes itself
     start = int(np.argmin(np.linalg.norm(world.topomap.poses[:, :2] - np.asarray(episode.start_pose[:2]), axis=1))) \
@@ -213,7 +216,7 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
         "preset": spec.preset, "config_hash": resolved.digest, "oracle": options.oracle, "predictor": options.predictor,
         "level": spec.level, "seed": spec.seed,
         "scene": episode.scene_name, "dynamic": options.dynamic, "lighting_shift": options.lighting_shift,
-        "success": success, "spl": spl(success, episode.map_path_m, path_length), "success_radius_m": options.success_radius_m,
+        "camera_effects": options.camera_effects, "success": success, "spl": spl(success, episode.map_path_m, path_length), "success_radius_m": options.success_radius_m,
         "path_length_m": path_length, "geodesic_m": episode.geodesic_m, "map_path_m": episode.map_path_m,
         "final_distance_m": final["euclidean_to_goal_m"], "collisions": len(env.collisions), "steps": steps,
         "stop_reason": stop_reason, "recoveries": recoveries,
@@ -264,7 +267,8 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
         resolved = spec.resolved(options)
         key = episode_key({"preset": spec.preset, "config_hash": resolved.digest, "oracle": options.oracle,
                            "predictor": options.predictor, "level": spec.level, "seed": spec.seed,
-                           "dynamic": options.dynamic, "lighting_shift": options.lighting_shift})
+                           "dynamic": options.dynamic, "lighting_shift": options.lighting_shift,
+                           "camera_effects": options.camera_effects})
         if key not in done:
             todo.append(spec)
             configs[resolved.digest] = resolved.config

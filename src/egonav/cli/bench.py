@@ -31,6 +31,8 @@ _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME
 @click.option("--resume", is_flag=True, help="Skip the episodes already in OUT/results.jsonl.")
 @click.option("--dynamic", is_flag=True, help="Two people cross the route.")
 @click.option("--lighting-shift", is_flag=True, help="Navigate under the shifted lighting (maps keep the default).")
+@click.option("--camera-effects", is_flag=True,
+              help="Add a real RGB-D camera's exposure drift, noise, motion blur, depth noise and edge holes.")
 @click.option("--predictor", default="default", show_default=True, help=_PREDICTOR_HELP)
 @click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
 @click.option("--oracle", type=click.Choice(["localization", "waypoint"]), default=None,
@@ -38,8 +40,8 @@ _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME
                    "true heading, no recovery) or of the predictor (1 m ahead on the geodesic to the subgoal); "
                    "recorded per episode.")
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
-          out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, predictor: str,
-          success_radius: float, oracle: str | None) -> None:
+          out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, camera_effects: bool,
+          predictor: str, success_radius: float, oracle: str | None) -> None:
     """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
     from egonav.bench.report import write_reports
     from egonav.bench.runner import RunOptions, episode_specs, read_results, run_benchmark
@@ -50,7 +52,7 @@ def bench(presets: str | None, config_file: Path | None, levels: str, episodes: 
     specs = episode_specs(chosen, csv_list(levels), episodes,
                           [_integer(s, "--seeds") for s in csv_list(seeds)] or None, config_file)
     options = RunOptions(predictor=predictor, success_radius_m=success_radius, dynamic=dynamic,
-                         lighting_shift=lighting_shift, cache_dir=str(out_dir / "cache"), oracle=oracle)
+                         lighting_shift=lighting_shift, camera_effects=camera_effects, cache_dir=str(out_dir / "cache"), oracle=oracle)
     require_writable(out_dir)
     run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, resume=resume)
     click.echo(write_reports(read_results(out_dir / "results.jsonl"), out_dir))

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from egonav.observation import Command, Observation
+from egonav.sim.camera_effects import CameraEffects
 from egonav.sim.episodes import Episode
 from egonav.sim.freespace import FreeSpace, disk_hits_boxes
 from egonav.sim.render import PERSON_RADIUS_M, Lighting, MujocoRenderer
@@ -32,12 +33,14 @@ class NavigationEnv:
     ``step`` applies a velocity command for one control period (1 / control_rate_hz), checking the
     disk footprint for collisions at every sub-step; on contact the robot stays at its last free
     sub-step pose and the collision is recorded. People move along their paths as time passes.
+    ``effects`` adds a real camera's exposure drift, noise, blur and depth errors to every frame.
     """
 
     def __init__(self, scene: Scene, episode: Episode, robot: RobotConfig | None = None, *,
                  lighting: Lighting | None = None, renderer: MujocoRenderer | None = None,
-                 free: FreeSpace | None = None) -> None:
+                 free: FreeSpace | None = None, effects: CameraEffects | None = None) -> None:
         self.scene, self.episode = scene, episode
+        self.effects = effects
         self.robot = robot or RobotConfig()
         self.free = free or FreeSpace.from_scene(scene, self.robot.radius_m, self.robot.height_m)
         self.renderer = renderer or MujocoRenderer(scene, self.robot, lighting=lighting, num_people=len(episode.people))
@@ -59,6 +62,8 @@ class NavigationEnv:
         self.time_s = 0.0
         self.path_length_m = 0.0
         self.collisions: list[Collision] = []
+        self._yaw_rate = 0.0
+        self._effects = self.effects.start(self.episode.seed) if self.effects is not None else None
         return self._observe()
 
     def _people_xy(self, time_s: float) -> np.ndarray:
@@ -80,7 +85,10 @@ class NavigationEnv:
             padded[: len(people)] = people
             self.renderer.set_people(padded)
         view = self.renderer.render(self.pose)
-        return Observation(view.rgb, view.depth, self._camera, self._mount, self.time_s, view.labels)
+        rgb, depth = view.rgb, view.depth
+        if self._effects is not None:
+            rgb, depth = self._effects.apply(rgb, depth, self._yaw_rate, self._camera.fx)
+        return Observation(rgb, depth, self._camera, self._mount, self.time_s, view.labels)
 
     def step(self, command: Command) -> tuple[Observation, dict]:
         """Apply ``command`` for one control period; returns the new observation and an info dict with
@@ -94,6 +102,7 @@ class NavigationEnv:
         dt = 1.0 / r.control_rate_hz
         times = np.arange(1, r.substeps + 1) * dt / r.substeps
         poses = integrate_unicycle(self.pose, v, w, times)
+        self._yaw_rate = w
         hit = self._hits(poses[:, :2], self.time_s + times)
         collided = bool(hit.any())
         if collided:

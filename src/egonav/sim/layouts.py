@@ -13,8 +13,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from egonav.sim.decor import Part, Room, door_leaves, dress_piece, piece_boxes, room_decor
 from egonav.sim.scene import Box, Scene, Semantic, WallPlan
-from egonav.sim.textures import random_recipe
+from egonav.sim.textures import draw_recipe
 
 __all__ = ["FAMILIES", "generate_scene"]
 
@@ -24,10 +25,28 @@ _DOOR_KEEPOUT_M = 1.0  # no furniture this close to a door opening
 _PASSAGE_M = 0.8  # free-standing items keep this much space between each other
 
 
+_FLOORS = ("floor-wood", "floor-laminate", "floor-tile", "floor-carpet")
+_WALLS = ("wall-paint", "wall-paint", "wall-stripes", "wall-pattern")
+_DOORS = ("door-wood", "door-painted")
+# surface kinds a piece's own material is drawn from (the draw's index picks one)
+_PIECE_KINDS = {
+    "sofa": ("fabric", "fabric"), "bed": ("wood", "laminate"), "plant": ("pot", "pot"), "clutter": ("toy", "toy"),
+    "chair": ("wood", "laminate", "metal"), "shelf": ("wood", "wood", "laminate"),
+}
+_DEFAULT_PIECE_KINDS = ("wood", "wood", "laminate")
+
+
 class _Builder:
+    """Scene under construction. ``rng`` places the geometry (and draws the materials the published
+    scenes drew with it); ``look`` decides everything that is only seen (decor and its materials)."""
+
     def __init__(self, family: str, seed: int) -> None:
         self.family, self.seed = family, seed
         self.rng = np.random.default_rng(seed)
+        self.look = np.random.default_rng([seed, 0xDEC0])
+        self.decor: list[Box] = []
+        self.uses: list[str] = []  # what each floor rectangle is (see decor.Room)
+        self.openings: list[tuple[str, float, float, float]] = []
         self.plan = WallPlan(height_m=WALL_HEIGHT_M)
         self.boxes: list[Box] = []
         self.floor_rects: list[tuple[float, float, float, float]] = []
@@ -36,28 +55,44 @@ class _Builder:
         self.occupied: list[tuple[float, float, float, float]] = []  # furniture AABBs (x0, y0, x1, y1)
         self.doors: list[tuple[float, float]] = []
         self.wall_material = "wall"
-        self.material("door", patterns=("wood", "plain"))
-        self.material("ceiling", patterns=("plain",))
+        self.material("door", _DOORS)
+        self.material("ceiling", ("ceiling",))
 
-    def material(self, name: str, *, patterns: tuple[str, ...] | None = None, dark: bool = False) -> str:
+    def material(self, name: str, kinds: tuple[str, ...]) -> str:
+        """A material drawn from the layout generator (only the first time ``name`` is asked for)."""
         if name not in self.materials:
-            kwargs = {"patterns": patterns} if patterns else {}
-            self.materials[name] = random_recipe(self.rng, dark=dark, **kwargs)
+            self.materials[name] = draw_recipe(self.rng, kinds)
         return name
 
-    def room(self, x0: float, y0: float, x1: float, y1: float, *, walls: bool = True) -> tuple:
+    def look_material(self, name: str, kinds: tuple[str, ...], **extra) -> str:
+        """A material drawn from the look generator (decor only)."""
+        if name not in self.materials:
+            self.materials[name] = draw_recipe(self.look, kinds, **extra)
+        return name
+
+    def room(self, x0: float, y0: float, x1: float, y1: float, *, walls: bool = True, use: str = "living") -> tuple:
         rect = (x0, y0, x1, y1)
         self.rooms.append(rect)
         self.floor_rects.append(rect)
-        floor = self.material(f"floor{len(self.rooms) % 3}", patterns=("wood", "checker", "noise", "plain"), dark=True)
+        self.uses.append(use)
+        floor = self.material(f"floor{len(self.rooms) % 3}", _FLOORS)
         self.boxes.append(Box(((x0 + x1) / 2, (y0 + y1) / 2, -0.01), ((x1 - x0) / 2, (y1 - y0) / 2, 0.01), 0.0,
                               Semantic.FLOOR, floor))
         if walls:
             self.plan.add_room(*rect)
         return rect
 
+    def retile(self, room_index: int, kinds: tuple[str, ...]) -> None:
+        """Give one room a floor of its own (a look material; the floor's geometry stays)."""
+        k = next(i for i, b in enumerate(self.boxes) if b.semantic == Semantic.FLOOR
+                 and abs(b.centre[0] - sum(self.floor_rects[room_index][::2]) / 2) < 1e-9
+                 and abs(b.centre[1] - sum(self.floor_rects[room_index][1::2]) / 2) < 1e-9)
+        old = self.boxes[k]
+        self.boxes[k] = Box(old.centre, old.half, old.yaw, old.semantic, self.look_material(f"floor-room{room_index}", kinds))
+
     def door(self, axis: str, at: float, centre: float, width: float = DOOR_WIDTH_M) -> None:
         self.plan.add_opening(axis, at, centre, width)
+        self.openings.append((axis, at, centre, width))
         self.doors.append((centre, at) if axis == "h" else (at, centre))
 
     def _fits(self, aabb: tuple[float, float, float, float], gap: float) -> bool:
@@ -103,15 +138,25 @@ class _Builder:
         return False
 
     def finish(self) -> Scene:
-        walls = self.plan.boxes(self.material(self.wall_material, patterns=("plain", "stripes", "noise", "brick")), "door")
+        walls = self.plan.boxes(self.material(self.wall_material, _WALLS), "door")
         x0 = min(r[0] for r in self.floor_rects)
         y0 = min(r[1] for r in self.floor_rects)
         x1 = max(r[2] for r in self.floor_rects)
         y1 = max(r[3] for r in self.floor_rects)
         ceiling = Box(((x0 + x1) / 2, (y0 + y1) / 2, WALL_HEIGHT_M + 0.02), ((x1 - x0) / 2 + 0.2, (y1 - y0) / 2 + 0.2, 0.02),
                       0.0, Semantic.CEILING, "ceiling")
+        lamps: list[tuple[float, float, float]] = []
+        for rect, use in zip(self.floor_rects, self.uses):
+            boxes, room_lamps = room_decor(Room(rect, use), self.doors, (x0, y0, x1, y1), self.occupied, self.look,
+                                          self.look_material)
+            self.decor += boxes
+            lamps += room_lamps
+        centres = [o[2] for o in self.openings]
+        for opening in self.openings:
+            others = [c for o, c in zip(self.openings, centres) if o is not opening and o[:2] == opening[:2]]
+            self.decor += door_leaves(opening, self.floor_rects, others, self.look, "door")
         return Scene(self.family, self.seed, tuple(self.boxes + walls + [ceiling]), np.array(self.floor_rects),
-                     np.array(self.rooms), dict(self.materials))
+                     np.array(self.rooms), dict(self.materials), tuple(self.decor), np.array(lamps).reshape(-1, 3))
 
 
 # footprint (width along the piece's x, depth along its y) in metres
@@ -121,45 +166,43 @@ _FOOTPRINTS = {
 }
 
 
-def _furniture(kind: str, cx: float, cy: float, yaw: float, b: _Builder) -> list[Box]:
-    """Boxes of one piece; parts are given in the piece frame (x along its width, y toward its back)."""
-    c, s = math.cos(yaw), math.sin(yaw)
-    mat = b.material(f"{kind}{int(b.rng.integers(2))}", patterns=("wood", "plain", "noise", "checker"), dark=True)
+def _furniture(kind: str, cx: float, cy: float, yaw: float, b: _Builder, material: str | None = None) -> list[Box]:
+    """Boxes of one piece (its decor goes to ``b.decor``); parts are given in the piece frame (x along its
+    width, −y toward its back). ``material`` replaces the piece's own (a row of identical desks)."""
+    mat = b.material(f"{kind}{int(b.rng.integers(2))}", _PIECE_KINDS.get(kind, _DEFAULT_PIECE_KINDS))
+    mat = material or mat
     w, d = _FOOTPRINTS[kind]
-    parts: list[tuple[float, float, float, float, float, float]] = []  # (px, py, z0, hx, hy, z1)
+    parts: list[Part] = []
     legs = [(sx * (w / 2 - 0.04), sy * (d / 2 - 0.04)) for sx in (-1, 1) for sy in (-1, 1)]
     if kind in ("table", "desk"):
-        parts.append((0, 0, 0.72, w / 2, d / 2, 0.76))
-        parts += [(lx, ly, 0.0, 0.03, 0.03, 0.72) for lx, ly in legs]
+        parts.append(Part(0, 0, 0.72, w / 2, d / 2, 0.76))
+        parts += [Part(lx, ly, 0.0, 0.03, 0.03, 0.72) for lx, ly in legs]
     elif kind == "chair":
-        parts.append((0, 0, 0.42, w / 2, d / 2, 0.46))
-        parts += [(lx, ly, 0.0, 0.02, 0.02, 0.42) for lx, ly in legs]
-        parts.append((0, -d / 2 + 0.03, 0.46, w / 2, 0.03, 0.9))
+        parts.append(Part(0, 0, 0.42, w / 2, d / 2, 0.46))
+        parts += [Part(lx, ly, 0.0, 0.02, 0.02, 0.42) for lx, ly in legs]
+        parts.append(Part(0, -d / 2 + 0.03, 0.46, w / 2, 0.03, 0.9))
     elif kind == "bed":
-        parts += [(0, 0, 0.0, w / 2, d / 2, 0.5), (0, -d / 2 + 0.04, 0.0, w / 2, 0.04, 1.0)]
+        parts += [Part(0, 0, 0.0, w / 2, d / 2, 0.5), Part(0, -d / 2 + 0.04, 0.0, w / 2, 0.04, 1.0)]
     elif kind == "sofa":
-        parts += [(0, 0, 0.0, w / 2, d / 2, 0.45), (0, -d / 2 + 0.1, 0.0, w / 2, 0.1, 0.85),
-                  (-w / 2 + 0.1, 0, 0.0, 0.1, d / 2, 0.6), (w / 2 - 0.1, 0, 0.0, 0.1, d / 2, 0.6)]
+        parts += [Part(0, 0, 0.0, w / 2, d / 2, 0.45), Part(0, -d / 2 + 0.1, 0.0, w / 2, 0.1, 0.85),
+                  Part(-w / 2 + 0.1, 0, 0.0, 0.1, d / 2, 0.6), Part(w / 2 - 0.1, 0, 0.0, 0.1, d / 2, 0.6)]
     elif kind in ("shelf", "cabinet", "counter"):
         height = {"shelf": 1.8, "cabinet": 0.9, "counter": 0.9}[kind]
-        parts.append((0, 0, 0.0, w / 2, d / 2, height))
+        parts.append(Part(0, 0, 0.0, w / 2, d / 2, height))
     elif kind == "plant":
-        parts += [(0, 0, 0.0, 0.17, 0.17, 0.4), (0, 0, 0.4, w / 2, d / 2, 1.2)]
+        parts += [Part(0, 0, 0.0, 0.17, 0.17, 0.4), Part(0, 0, 0.4, w / 2, d / 2, 1.2, b.look_material("leaves", ("leaves",)))]
     elif kind == "clutter":
         size = b.rng.uniform(0.15, 0.2)
-        parts.append((0, 0, 0.0, size, size * b.rng.uniform(0.6, 1.0), b.rng.uniform(0.15, 0.45)))
+        parts.append(Part(0, 0, 0.0, size, size * b.rng.uniform(0.6, 1.0), b.rng.uniform(0.15, 0.45)))
     semantic = Semantic.CLUTTER if kind == "clutter" else Semantic.FURNITURE
-    # local −y is the piece's back (placed against a wall); yaw rotates the piece frame into the world
-    out = []
-    for px, py, z0, hx, hy, z1 in parts:
-        wx, wy = cx + c * px - s * py, cy + s * px + c * py
-        out.append(Box((wx, wy, (z0 + z1) / 2), (hx, hy, (z1 - z0) / 2), yaw, semantic, mat))
-    return out
+    for part, part_semantic in dress_piece(kind, (w, d), mat, b.look, b.look_material):
+        b.decor += piece_boxes([part], cx, cy, yaw, part_semantic, mat)
+    return piece_boxes(parts, cx, cy, yaw, semantic, mat)
 
 
 def _playroom(b: _Builder) -> None:
     w, d = b.rng.uniform(8.0, 11.0), b.rng.uniform(6.0, 8.0)
-    room = b.room(0.0, 0.0, w, d)
+    room = b.room(0.0, 0.0, w, d, use="playroom")
     for kind in ("sofa", "shelf", "shelf", "cabinet"):
         b.place(kind, room, against_wall=True)
     for kind in ["table"] + ["clutter"] * int(b.rng.integers(8, 14)):
@@ -169,9 +212,10 @@ def _playroom(b: _Builder) -> None:
 def _bedroom(b: _Builder) -> None:
     w, d = b.rng.uniform(4.5, 5.5), b.rng.uniform(3.6, 4.4)
     hall_w = b.rng.uniform(1.3, 1.6)
-    bedroom = b.room(0.0, 0.0, w, d)
-    hall = b.room(0.0, d, w + 2.5, d + hall_w)
-    bath = b.room(w, 0.0, w + 2.5, d)
+    bedroom = b.room(0.0, 0.0, w, d, use="bedroom")
+    hall = b.room(0.0, d, w + 2.5, d + hall_w, use="hall")
+    bath = b.room(w, 0.0, w + 2.5, d, use="bath")
+    b.retile(2, ("floor-tile",))
     b.door("h", d, b.rng.uniform(0.8, w - 0.8))
     b.door("v", w, d - 0.9)  # bedroom ↔ bathroom
     b.door("h", d, w + 1.25)  # bathroom ↔ hall
@@ -185,10 +229,10 @@ def _bedroom(b: _Builder) -> None:
 def _corridor(b: _Builder) -> None:
     width = b.rng.uniform(1.5, 1.9)
     leg_a, leg_b = b.rng.uniform(12.0, 16.0), b.rng.uniform(10.0, 14.0)
-    segment = b.material("corridor_wall", patterns=("stripes", "brick", "plain"))
+    segment = b.material("corridor_wall", ("wall-panelled", "wall-paint", "wall-stripes"))
     # leg A along x from (0, 0) to (leg_a, width); leg B along y from (leg_a - width, width) up
-    b.room(0.0, 0.0, leg_a, width, walls=False)
-    b.room(leg_a - width, width, leg_a, width + leg_b, walls=False)
+    b.room(0.0, 0.0, leg_a, width, walls=False, use="corridor")
+    b.room(leg_a - width, width, leg_a, width + leg_b, walls=False, use="corridor")
     b.plan.add_line("h", 0.0, 0.0, leg_a)
     b.plan.add_line("h", width, 0.0, leg_a - width)
     b.plan.add_line("v", 0.0, 0.0, width)
@@ -196,7 +240,7 @@ def _corridor(b: _Builder) -> None:
     b.plan.add_line("v", leg_a - width, width, width + leg_b)
     b.plan.add_line("h", width + leg_b, leg_a - width, leg_a)
     # identical closed doors every 3 m on both legs (repetition, as in real corridors)
-    door = b.material("door")
+    door = b.material("door", _DOORS)
     for x in np.arange(2.0, leg_a - width - 1.0, 3.0):
         for y, side in ((0.0, 1), (width, -1)):
             b.boxes.append(Box((x, y + side * 0.06, 1.05), (0.45, 0.02, 1.05), 0.0, Semantic.DOOR, door))
@@ -217,18 +261,20 @@ def _apartment(b: _Builder) -> None:
     cols = [b.rng.uniform(3.4, 4.4) for _ in range(4)]
     rows = [b.rng.uniform(3.6, 4.4) for _ in range(2)]
     xs, ys = np.concatenate([[0.0], np.cumsum(cols)]), np.concatenate([[0.0], np.cumsum(rows)])
+    kinds = [("sofa", "shelf", "table"), ("counter", "cabinet", "table"), ("bed", "cabinet", "shelf"),
+             ("bed", "desk", "plant"), ("desk", "shelf", "plant"), ("bed", "desk", "cabinet"),
+             ("sofa", "plant", "table"), ("shelf", "cabinet", "table")]
+    uses = ("living", "kitchen", "bedroom", "bedroom", "study", "bedroom", "living", "living")
     rooms = {}
     for r in range(2):
         for c in range(4):
-            rooms[(r, c)] = b.room(xs[c], ys[r], xs[c + 1], ys[r + 1])
+            rooms[(r, c)] = b.room(xs[c], ys[r], xs[c + 1], ys[r + 1], use=uses[4 * r + c])
+    b.retile(1, ("floor-tile",))
     # successive doorways in a snake (0,0)→…→(0,3)→(1,3)→…→(1,0): routes end to end exceed 20 m
     for c in range(3):
         b.door("v", xs[c + 1], ys[0] + b.rng.uniform(1.0, rows[0] - 1.0))
         b.door("v", xs[c + 1], ys[1] + b.rng.uniform(1.0, rows[1] - 1.0))
     b.door("h", ys[1], xs[3] + b.rng.uniform(1.0, cols[3] - 1.0))
-    kinds = [("sofa", "shelf", "table"), ("counter", "cabinet", "table"), ("bed", "cabinet", "shelf"),
-             ("bed", "desk", "plant"), ("desk", "shelf", "plant"), ("bed", "desk", "cabinet"),
-             ("sofa", "plant", "table"), ("shelf", "cabinet", "table")]
     for (key, room), pieces in zip(rooms.items(), kinds):
         for kind in pieces:
             b.place(kind, room, against_wall=kind != "table")
@@ -239,15 +285,15 @@ def _apartment(b: _Builder) -> None:
 def _office(b: _Builder) -> None:
     w, d = b.rng.uniform(14.0, 18.0), b.rng.uniform(9.0, 11.0)
     meet_w = b.rng.uniform(4.0, 5.0)
-    open_area = b.room(0.0, 0.0, w - meet_w, d)
-    meeting = b.room(w - meet_w, 0.0, w, d)
+    open_area = b.room(0.0, 0.0, w - meet_w, d, use="office")
+    meeting = b.room(w - meet_w, 0.0, w, d, use="meeting")
     b.door("v", w - meet_w, b.rng.uniform(1.5, d - 1.5))
-    desk, chair = b.material("desk0"), b.material("chair0")
+    desk, chair = b.material("desk0", _DEFAULT_PIECE_KINDS), b.material("chair0", _PIECE_KINDS["chair"])
     # rows of identical desks with chairs, aisles of at least 1.6 m
     for x in np.arange(2.2, w - meet_w - 2.0, 3.2):
         for y in np.arange(2.0, d - 1.8, 2.4):
-            b.boxes.extend(_recolour(_furniture("desk", x, y, 0.0, b), desk))
-            b.boxes.extend(_recolour(_furniture("chair", x, y - 0.7, 0.0, b), chair))
+            b.boxes.extend(_furniture("desk", x, y, 0.0, b, desk))
+            b.boxes.extend(_furniture("chair", x, y - 0.7, 0.0, b, chair))
             b.occupied.append((x - 0.8, y - 1.0, x + 0.8, y + 0.4))
     b.place("table", meeting, against_wall=False)
     for kind in ("shelf", "plant", "cabinet"):
@@ -258,10 +304,6 @@ def _office(b: _Builder) -> None:
     x0, y0, x1, y1 = open_area
     xs, ys = np.linspace(x0, x1, 4), np.linspace(y0, y1, 3)
     b.rooms = [(xs[i], ys[j], xs[i + 1], ys[j + 1]) for j in range(2) for i in range(3)] + [meeting]
-
-
-def _recolour(boxes: list[Box], material: str) -> list[Box]:
-    return [Box(x.centre, x.half, x.yaw, x.semantic, material) for x in boxes]
 
 
 FAMILIES: dict[str, Callable[[_Builder], None]] = {

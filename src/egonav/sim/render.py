@@ -1,8 +1,12 @@
 """MuJoCo renderer: RGB, metric planar depth and semantic labels from the robot's camera.
 
 The low-level ``mjr`` path renders RGB + depth in one pass and the segmentation in a second pass.
-Visible boxes are merged into one mesh per (material, class) with explicit UVs (one texture tile per
-metre); invisible primitive boxes are the colliders. Anti-aliasing is off so that depth is exact.
+Visible boxes (the scene's boxes and its decor) are merged into one mesh per (material, class) with
+explicit UVs laid as each material's kind says (see ``egonav.sim.textures``); invisible primitive boxes
+of the scene's boxes alone are the colliders. Light: a directional daylight plus the ceiling lamps
+nearest the camera (OpenGL's fixed pipeline lights eight at a time). Real-time shadows cost 70 ms a frame
+with Mesa's software rasteriser, so there are none; walls carry a baked darkening toward floor and ceiling
+instead. Anti-aliasing is off so that depth is exact.
 ``MUJOCO_GL`` defaults to ``egl``; ``osmesa`` is the fallback.
 """
 
@@ -16,7 +20,7 @@ import numpy as np
 
 from egonav.sim.robot import RobotConfig
 from egonav.sim.scene import Scene, Semantic
-from egonav.sim.textures import render_texture
+from egonav.sim.textures import KINDS, render_texture, texture_size
 
 __all__ = ["GLUnavailableError", "Lighting", "MujocoRenderer", "RenderedView"]
 
@@ -24,6 +28,7 @@ NEAR_M, FAR_M = 0.05, 50.0
 PERSON_RADIUS_M = 0.25
 _PERSON_HEIGHT_M = 1.7
 _ROBOT_GROUP, _COLLIDER_GROUP = 3, 4
+_ACTIVE_LAMPS = 7  # plus the daylight: the eight lights of OpenGL's fixed pipeline
 
 
 class GLUnavailableError(RuntimeError):
@@ -32,21 +37,26 @@ class GLUnavailableError(RuntimeError):
 
 @dataclass(frozen=True)
 class Lighting:
-    """Scene lighting: a directional light plus ambient, both tinted by ``colour``.
+    """Scene lighting: daylight (a directional light plus ambient, tinted by ``colour``) and the ceiling
+    lamps (spot lights pointing down, tinted by ``lamp_colour``).
 
-    ``azimuth_deg``/``elevation_deg`` give the direction the light comes from.
+    ``azimuth_deg``/``elevation_deg`` give the direction the daylight comes from.
     """
 
-    intensity: float = 0.7
-    ambient: float = 0.35
-    colour: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 0.4
+    ambient: float = 0.5
+    colour: tuple[float, float, float] = (1.0, 0.98, 0.95)
     azimuth_deg: float = 30.0
     elevation_deg: float = 60.0
+    lamp_intensity: float = 0.3
+    lamp_colour: tuple[float, float, float] = (1.0, 0.96, 0.88)
 
     @classmethod
     def shifted(cls) -> Lighting:
-        """A dimmer, warmer light from another side: the lighting change between mapping and navigation."""
-        return cls(intensity=0.45, ambient=0.25, colour=(1.0, 0.85, 0.65), azimuth_deg=200.0, elevation_deg=35.0)
+        """Evening: dim, warm daylight from another side and warmer, brighter lamps (the lighting change
+        between mapping and navigation)."""
+        return cls(intensity=0.15, ambient=0.3, colour=(1.0, 0.8, 0.6), azimuth_deg=200.0, elevation_deg=20.0,
+                   lamp_intensity=0.5, lamp_colour=(1.0, 0.85, 0.65))
 
 
 @dataclass(frozen=True, eq=False)
@@ -97,8 +107,14 @@ _FACES = [  # (normal axis, sign, the two in-face axes)
 ]
 
 
-def _box_mesh(centre, half, yaw) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """24 vertices, normals, metric UVs and 12 triangles of a box, in world coordinates."""
+def _box_mesh(centre, half, yaw, anchor: str = "world",
+              tile_m: tuple[float, float] | None = (1.0, 1.0)) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """24 vertices, normals, UVs and 12 triangles of a box, in world coordinates.
+
+    UVs: ``world``: metres from the world origin along the face's axes over ``tile_m`` (floors and walls
+    line up across boxes); ``box``: from the box's lower corner over ``tile_m``; ``fit``: 0–1 over each
+    face, with u running left to right seen from outside the face.
+    """
     c, s = math.cos(yaw), math.sin(yaw)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     verts, normals, uvs, faces = [], [], [], []
@@ -111,12 +127,18 @@ def _box_mesh(centre, half, yaw) -> tuple[np.ndarray, np.ndarray, np.ndarray, np
         n = np.zeros(3)
         n[axis] = sign
         base = len(verts)
+        # seen from outside, the face's first in-face axis runs right for +x, −y and ±z faces, left otherwise
+        mirrored = (axis == 0 and sign < 0) or (axis == 1 and sign > 0)
         for p in corners:
             world = rot @ p + np.asarray(centre)
             verts.append(world)
             normals.append(rot @ n)
-            # one tile per metre, offset by the box centre: wall textures line up with the floor
-            uvs.append((p[a] + centre[a], p[b] + centre[b]))
+            if anchor == "fit":
+                u = (p[a] + half[a]) / (2 * half[a])
+                uvs.append((1.0 - u if mirrored else u, (p[b] + half[b]) / (2 * half[b])))
+            else:
+                offset = (centre[a], centre[b]) if anchor == "world" else (half[a], half[b])
+                uvs.append(((p[a] + offset[0]) / tile_m[0], (p[b] + offset[1]) / tile_m[1]))
         tri = [(0, 1, 2), (0, 2, 3)] if sign > 0 else [(0, 2, 1), (0, 3, 2)]
         # in-face axes (a, b) are ordered so that a × b = +axis for axes 0 and 2, −axis for axis 1
         if axis == 1:
@@ -145,6 +167,14 @@ class MujocoRenderer:
         light = spec.worldbody.add_light(name="sun", pos=[0, 0, 10])
         light.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
         light.castshadow = False
+        self._lamps = np.asarray(scene.lamps, dtype=float).reshape(-1, 3)
+        for k, pos in enumerate(self._lamps):
+            lamp = spec.worldbody.add_light(name=f"lamp{k}", pos=pos.tolist(), dir=[0.0, 0.0, -1.0])
+            lamp.type = mujoco.mjtLightType.mjLIGHT_SPOT
+            lamp.castshadow = False
+            lamp.cutoff = 85.0
+            lamp.exponent = 2.0
+            lamp.attenuation = [0.3, 0.15, 0.08]
         self.model = spec.compile()
         m = self.model
         m.vis.quality.offsamples = 0
@@ -186,23 +216,28 @@ class MujocoRenderer:
     def _add_materials(self, spec, scene: Scene) -> None:
         mj = self._mj
         for name, recipe in sorted(scene.materials.items()):
-            tex = spec.add_texture(name=f"tex_{name}", type=mj.mjtTexture.mjTEXTURE_2D, width=64, height=64, nchannel=3)
+            height, width = texture_size(recipe)
+            tex = spec.add_texture(name=f"tex_{name}", type=mj.mjtTexture.mjTEXTURE_2D, width=width, height=height,
+                                   nchannel=3)
             tex.data = render_texture(recipe).tobytes()
             mat = spec.add_material(name=f"mat_{name}")
             mat.textures[mj.mjtTextureRole.mjTEXROLE_RGB] = f"tex_{name}"
-            mat.specular = 0.1
-            mat.shininess = 0.1
+            kind = KINDS[recipe["kind"]]
+            mat.specular = kind.specular
+            mat.shininess = 0.3
+            mat.emission = kind.emission
         person = spec.add_material(name="mat_person")
         person.rgba = [0.75, 0.3, 0.25, 1.0]
 
     def _add_boxes(self, spec, scene: Scene) -> None:
         mj = self._mj
         groups: dict[tuple[str, int], list] = {}
-        for box in scene.boxes:
+        for box in scene.boxes + scene.decor:
             groups.setdefault((box.material, int(box.semantic)), []).append(box)
         self._group_semantics = []
         for k, ((material, semantic), boxes) in enumerate(sorted(groups.items())):
-            parts = [_box_mesh(b.centre, b.half, b.yaw) for b in boxes]
+            kind = KINDS[scene.materials[material]["kind"]]
+            parts = [_box_mesh(b.centre, b.half, b.yaw, kind.anchor, kind.tile_m) for b in boxes]
             offset = np.cumsum([0] + [len(p[0]) for p in parts[:-1]])
             verts = np.concatenate([p[0] for p in parts])
             mesh = spec.add_mesh(name=f"mesh{k}")
@@ -262,7 +297,21 @@ class MujocoRenderer:
         m.light_diffuse[0] = lighting.intensity * colour
         m.light_ambient[0] = lighting.ambient * colour
         m.light_specular[0] = 0.1 * colour
+        lamp_colour = lighting.lamp_intensity * np.asarray(lighting.lamp_colour, dtype=float)
+        for k in range(1, m.nlight):
+            m.light_diffuse[k] = lamp_colour
+            m.light_ambient[k] = 0.0
+            m.light_specular[k] = 0.2 * lamp_colour
         self.lighting = lighting
+
+    def _light_nearest_lamps(self, xy: np.ndarray) -> None:
+        """Switch on the lamps nearest the camera (the fixed pipeline lights at most eight)."""
+        if len(self._lamps) <= _ACTIVE_LAMPS:
+            return
+        near = np.argsort(np.hypot(*(self._lamps[:, :2] - xy).T), kind="stable")[:_ACTIVE_LAMPS]
+        active = np.zeros(len(self._lamps), dtype=np.uint8)
+        active[near] = 1
+        self.model.light_active[1:] = active
 
     def set_people(self, positions_xy: np.ndarray) -> None:
         """Place the people (num_people, 2) in metres; a NaN row hides that person."""
@@ -280,6 +329,7 @@ class MujocoRenderer:
         mj, m = self._mj, self.model
         self._context.make_current()
         self._set_pose(np.asarray(pose, dtype=float))
+        self._light_nearest_lamps(np.asarray(pose, dtype=float)[:2])
         mj.mjv_updateScene(m, self.data, self._option, None, self._camera, mj.mjtCatBit.mjCAT_ALL, self._scene)
         mj.mjr_render(self._viewport, self._scene, self._mjr)
         mj.mjr_readPixels(self._rgb, self._depth, self._viewport, self._mjr)

@@ -6,7 +6,7 @@ frame: x east, y north, z up, metres; a box's yaw is its rotation about z (rad).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntEnum
 
 import numpy as np
@@ -55,6 +55,11 @@ class Scene:
         floor_rects: (K, 4) axis-aligned walkable rectangles (x0, y0, x1, y1) in metres: the floor outline.
         rooms: (R, 4) room rectangles in the same form (used to plan collection tours).
         materials: material name → procedural texture recipe (see ``egonav.sim.textures``).
+        decor: boxes that are seen but never touched (cushions, books, prints, rugs, windows, lamps): each
+            lies within a footprint of ``boxes``, flat on the floor (≤ 1 cm), against a wall (≤ 3 cm proud of
+            it) or above the robot, so free space and collisions, computed from ``boxes`` alone, are those of
+            the same scene without decor.
+        lamps: (L, 3) ceiling lamp positions (m): the renderer's light sources.
     """
 
     family: str
@@ -63,6 +68,8 @@ class Scene:
     floor_rects: np.ndarray
     rooms: np.ndarray
     materials: dict
+    decor: tuple[Box, ...] = ()
+    lamps: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
