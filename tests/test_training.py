@@ -116,6 +116,20 @@ def test_official_start_keeps_the_default_head_initialisation(dataset_dir, tmp_p
     assert abs(bias) < 1.0 / np.sqrt(32)  # torch's default bias init: uniform within ±1/sqrt(fan_in)
 
 
+def test_a_fine_tune_starts_from_the_given_weights(dataset_dir, tmp_path):
+    from egonav.prediction.gnm_sim import load_gnm_sim
+
+    shipped, _ = load_gnm_sim()
+    bias = _distance_bias_after_one_frozen_epoch(dataset_dir, tmp_path / "gnm.pt", "--init", "gnm-sim")
+    assert bias == pytest.approx(float(shipped.dist_predictor[0].bias.detach()), abs=1e-6)
+
+
+def test_a_fine_tune_refuses_an_official_start(dataset_dir, tmp_path):
+    result = CliRunner().invoke(main, ["train", "gnm", "--data", str(dataset_dir), "--out", str(tmp_path / "g.pt"),
+                                       "--init", "gnm-sim", "--official-start"])
+    assert result.exit_code != 0 and "--init" in result.output
+
+
 def test_train_resumes_and_the_checkpoint_loads(dataset_dir, tmp_path):
     out = tmp_path / "gnm.pt"
     runner = CliRunner()

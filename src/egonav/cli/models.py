@@ -108,12 +108,18 @@ def train_group() -> None:
 @click.option("--official-start", is_flag=True,
               help="Default initialisation of the heads and the full rate from the first step (the official "
                    "start) instead of heads at the label means and a 300-step warm-up.")
+@click.option("--init", "init", default=None,
+              help="Fine-tune: start from these weights ('gnm-sim' or a GNM file) instead of a fresh network.")
 def train_gnm_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float,
-                      official_start: bool) -> None:
+                      official_start: bool, init: str | None) -> None:
     """Train GNM with the official losses and goal sampling."""
     from egonav.prediction.training import OFFICIAL_START, TrainConfig, train_gnm
 
-    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr, **(OFFICIAL_START if official_start else {}))
+    if init is not None and official_start:
+        raise click.BadParameter("a fine-tune keeps its initial weights; --official-start applies to a fresh start",
+                                 param_hint="--init")
+    config = TrainConfig(epochs=epochs, batch=batch, device=device, lr=lr, init=init,
+                         **(OFFICIAL_START if official_start else {}))
     require_writable(out_file)
     train_gnm(data_dir, out_file, config, log=click.echo)
 

@@ -78,6 +78,7 @@ class TrainConfig:
     device: str = "cpu"
     warmup_steps: int = 300
     heads_at_label_means: bool = True
+    init: str | None = None  # start from these weights (a fine-tune): 'gnm-sim' or any file load_any_gnm reads
 
 
 class TrajectoryDataset(torch.utils.data.Dataset):
@@ -219,6 +220,18 @@ def seed_epoch_sampling(dataset: TrajectoryDataset, shuffle: torch.Generator, se
     shuffle.manual_seed(int(sequence.generate_state(1, np.uint64)[0]))
 
 
+def _load_initial_weights(model: GNM, init: str, data_spacing_m: float) -> None:
+    """Copy the weights of ``init`` into ``model``; its waypoint unit must be the data's (within 1 %)."""
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.gnm_sim import load_any_gnm
+
+    source, spacing = load_any_gnm(init)
+    if spacing is None or abs(spacing - data_spacing_m) > 0.01 * data_spacing_m:
+        raise CheckpointError(f"{init}: waypoint unit {spacing} m does not match the data's {data_spacing_m} m; "
+                              "a fine-tune must keep the unit its outputs are in")
+    model.load_state_dict({k: v.float() for k, v in source.state_dict().items()}, strict=True)
+
+
 def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path:
     """Train (or resume training of) a GNM; the checkpoint at ``out`` is rewritten after every epoch."""
     torch.manual_seed(config.seed)
@@ -227,7 +240,9 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
     loader = torch.utils.data.DataLoader(dataset, batch_size=config.batch, shuffle=True, num_workers=0,
                                          generator=shuffle)
     model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024)
-    if config.heads_at_label_means:
+    if config.init is not None:
+        _load_initial_weights(model, config.init, dataset.spacing)
+    elif config.heads_at_label_means:
         init_output_biases(model)
     model = model.to(config.device, memory_format=torch.channels_last)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr, betas=(0.9, 0.98))
