@@ -80,9 +80,10 @@ def dress_piece(kind: str, footprint: tuple[float, float], material: str, rng: n
             out.append((Part(0.0, d / 2 + 0.002, 0.06, w / 2 - 0.01, 0.004, top - 0.06,
                              look(f"{kind}-front", ("cabinet-front",))), furn))
         if kind == "desk":
-            screen = look("screen", ("screen",))
+            screen, stand = look("screen", ("screen",)), look("stand", ("metal",))
             out.append((Part(0.0, -d / 2 + 0.15, top + 0.12, 0.29, 0.015, top + 0.47, screen), furn))
-            out.append((Part(0.0, -d / 2 + 0.17, top, 0.03, 0.03, top + 0.12, look("stand", ("metal",))), furn))
+            out.append((Part(0.0, -d / 2 + 0.125, top + 0.12, 0.29, 0.01, top + 0.47, stand), furn))  # its back
+            out.append((Part(0.0, -d / 2 + 0.1, top, 0.03, 0.03, top + 0.12, stand), furn))
             out.append((Part(0.0, 0.08, top, 0.22, 0.07, top + 0.02, look("keyboard", ("laminate",))), clutter))
         for _ in range(int(rng.integers(1, 4)) if kind != "desk" else int(rng.integers(0, 2))):
             size = rng.uniform(0.05, 0.12)

@@ -166,9 +166,11 @@ _FOOTPRINTS = {
 }
 
 
-def _furniture(kind: str, cx: float, cy: float, yaw: float, b: _Builder, material: str | None = None) -> list[Box]:
+def _furniture(kind: str, cx: float, cy: float, yaw: float, b: _Builder, material: str | None = None,
+               used_from_back: bool = False) -> list[Box]:
     """Boxes of one piece (its decor goes to ``b.decor``); parts are given in the piece frame (x along its
-    width, −y toward its back). ``material`` replaces the piece's own (a row of identical desks)."""
+    width, −y toward its back). ``material`` replaces the piece's own (a row of identical desks);
+    ``used_from_back`` turns the dressing round (a desk whose chair stands at its back)."""
     mat = b.material(f"{kind}{int(b.rng.integers(2))}", _PIECE_KINDS.get(kind, _DEFAULT_PIECE_KINDS))
     mat = material or mat
     w, d = _FOOTPRINTS[kind]
@@ -196,6 +198,8 @@ def _furniture(kind: str, cx: float, cy: float, yaw: float, b: _Builder, materia
         parts.append(Part(0, 0, 0.0, size, size * b.rng.uniform(0.6, 1.0), b.rng.uniform(0.15, 0.45)))
     semantic = Semantic.CLUTTER if kind == "clutter" else Semantic.FURNITURE
     for part, part_semantic in dress_piece(kind, (w, d), mat, b.look, b.look_material):
+        if used_from_back:
+            part = Part(part.px, -part.py, part.z0, part.hx, part.hy, part.z1, part.material)
         b.decor += piece_boxes([part], cx, cy, yaw, part_semantic, mat)
     return piece_boxes(parts, cx, cy, yaw, semantic, mat)
 
@@ -292,7 +296,7 @@ def _office(b: _Builder) -> None:
     # rows of identical desks with chairs, aisles of at least 1.6 m
     for x in np.arange(2.2, w - meet_w - 2.0, 3.2):
         for y in np.arange(2.0, d - 1.8, 2.4):
-            b.boxes.extend(_furniture("desk", x, y, 0.0, b, desk))
+            b.boxes.extend(_furniture("desk", x, y, 0.0, b, desk, used_from_back=True))
             b.boxes.extend(_furniture("chair", x, y - 0.7, 0.0, b, chair))
             b.occupied.append((x - 0.8, y - 1.0, x + 0.8, y + 0.4))
     b.place("table", meeting, against_wall=False)
