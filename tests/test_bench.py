@@ -79,3 +79,11 @@ def test_the_failure_table_counts_causes_per_configuration_and_level(tmp_path):
     counts = dict(zip(header, row))
     assert (counts["n"], counts["success"], counts["stalled"], counts["false-arrival"], counts["wandered"]) == \
         ("4", "1", "2", "1", "0")
+
+
+def test_report_rows_name_the_camera_effects():
+    from egonav.bench.report import row_name
+
+    record = {"preset": "egonav", "predictor": "default", "oracle": None, "camera_effects": True}
+    assert row_name(record) == "egonav +camera-effects"
+    assert row_name({**record, "camera_effects": False}) == "egonav"

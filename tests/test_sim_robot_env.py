@@ -74,3 +74,17 @@ def test_a_person_walking_into_the_robot_is_a_collision_and_is_rendered():
     assert any(i["collided"] for i in infos) and env.collisions[0].kind == "person"
     assert person.position(1.0) == pytest.approx([0.0, 1.0])
     assert person.position(5.0) == pytest.approx([0.0, -1.0])  # turned back at (0, -2)
+
+
+def test_camera_effects_change_the_frames_and_repeat_per_episode():
+    from egonav.sim.camera_effects import CameraEffects
+
+    scene = _room_with_wall_ahead()
+    clean = NavigationEnv(scene, _episode(), ROBOT).reset()
+    env = NavigationEnv(scene, _episode(), ROBOT, effects=CameraEffects())
+    first = env.reset()
+    assert not np.array_equal(first.rgb, clean.rgb)
+    wall = np.isfinite(clean.depth)
+    assert 0 < np.nanmax(np.abs(first.depth - clean.depth)[wall]) < 0.2
+    again = env.reset()  # the effects restart with the episode's seed
+    assert np.array_equal(again.rgb, first.rgb)
