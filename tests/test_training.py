@@ -122,6 +122,7 @@ def test_a_fine_tune_starts_from_the_given_weights(dataset_dir, tmp_path):
     shipped, _ = load_gnm_sim()
     bias = _distance_bias_after_one_frozen_epoch(dataset_dir, tmp_path / "gnm.pt", "--init", "gnm-sim")
     assert bias == pytest.approx(float(shipped.dist_predictor[0].bias.detach()), abs=1e-6)
+    assert torch.load(tmp_path / "gnm.pt", weights_only=True)["init"].startswith("gnm-sim (")
 
 
 def test_a_fine_tune_refuses_an_official_start(dataset_dir, tmp_path):

@@ -24,7 +24,8 @@ SHIPPED_WEIGHTS = Path(str(resources.files("egonav.prediction") / "weights" / "g
 
 def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
     """Convert a training checkpoint (``egonav train gnm``) into float16 safetensors with ``info`` (and the
-    checkpoint's waypoint spacing and epoch count) in the metadata; atomic."""
+    checkpoint's waypoint spacing, epoch count and, for a fine-tune, the weights it started from) in the
+    metadata; atomic."""
     import torch
     from safetensors.torch import save_file
 
@@ -35,7 +36,7 @@ def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
         raise CheckpointError(f"{checkpoint}: not a checkpoint written by `egonav train gnm`")
     tensors = {k: (v.half() if v.is_floating_point() else v).contiguous() for k, v in state["model"].items()}
     meta = {"metric_waypoint_spacing": str(state["metric_waypoint_spacing"]), "epochs": str(int(state["epoch"]) + 1),
-            "info": json.dumps(info, sort_keys=True)}
+            "info": json.dumps(info, sort_keys=True), **({"fine_tuned_from": state["init"]} if "init" in state else {})}
     out = Path(out)
     with atomic_path(out) as tmp:
         save_file(tensors, str(tmp), metadata=meta)

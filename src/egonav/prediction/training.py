@@ -220,16 +220,22 @@ def seed_epoch_sampling(dataset: TrajectoryDataset, shuffle: torch.Generator, se
     shuffle.manual_seed(int(sequence.generate_state(1, np.uint64)[0]))
 
 
-def _load_initial_weights(model: GNM, init: str, data_spacing_m: float) -> None:
-    """Copy the weights of ``init`` into ``model``; its waypoint unit must be the data's (within 1 %)."""
+def _load_initial_weights(model: GNM, init: str, data_spacing_m: float) -> str:
+    """Copy the weights of ``init`` into ``model`` (its waypoint unit must be the data's, within 1 %) and
+    return what they were, for the checkpoint's record: the name and, for gnm-sim files, their epochs."""
     from egonav.checkpoints import CheckpointError
-    from egonav.prediction.gnm_sim import load_any_gnm
+    from egonav.prediction.gnm_sim import load_any_gnm, load_gnm_sim
 
     source, spacing = load_any_gnm(init)
     if spacing is None or abs(spacing - data_spacing_m) > 0.01 * data_spacing_m:
         raise CheckpointError(f"{init}: waypoint unit {spacing} m does not match the data's {data_spacing_m} m; "
                               "a fine-tune must keep the unit its outputs are in")
     model.load_state_dict({k: v.float() for k, v in source.state_dict().items()}, strict=True)
+    if init != "gnm-sim" and not str(init).endswith(".safetensors"):
+        return Path(init).name
+    _, meta = load_gnm_sim(None if init == "gnm-sim" else init)
+    history = f", fine-tuned from {meta['fine_tuned_from']}" if "fine_tuned_from" in meta else ""
+    return f"{Path(init).name} ({meta.get('epochs', '?')} epochs{history})"
 
 
 def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path:
@@ -240,8 +246,9 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
     loader = torch.utils.data.DataLoader(dataset, batch_size=config.batch, shuffle=True, num_workers=0,
                                          generator=shuffle)
     model = GNM(config.context_size, config.len_traj_pred, True, 1024, 1024)
+    init = None
     if config.init is not None:
-        _load_initial_weights(model, config.init, dataset.spacing)
+        init = _load_initial_weights(model, config.init, dataset.spacing)
     elif config.heads_at_label_means:
         init_output_biases(model)
     model = model.to(config.device, memory_format=torch.channels_last)
@@ -252,6 +259,7 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
         model.load_state_dict(state["model"], strict=True)
         optimiser.load_state_dict(state["optimizer"])
         start = int(state["epoch"]) + 1
+        init = state.get("init")  # a resumed fine-tune keeps the record of where it started
         log(f"resuming from {out} after epoch {start - 1} (lr {config.lr:g})")
     for epoch in range(start, config.epochs):
         began = time.perf_counter()
@@ -273,7 +281,7 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
         recalibrate_batch_norm(model, loader, BN_CALIBRATION_BATCHES, config.device)
         with atomic_path(out) as tmp:
             torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
-                        "metric_waypoint_spacing": dataset.spacing}, tmp)
+                        "metric_waypoint_spacing": dataset.spacing, **({"init": init} if init else {})}, tmp)
         log(f"epoch {epoch}: mean loss {np.mean(losses):.4f} over {len(losses)} batches in "
             f"{time.perf_counter() - began:.0f} s; saved {out}")
     return out
