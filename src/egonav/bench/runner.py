@@ -28,9 +28,9 @@ from egonav.bench.world import World, load_world
 from egonav.config import AgentConfig, ResolvedConfig, config_digest, resolve_config
 from egonav.observation import Observation
 from egonav.prediction import predictor_overrides
+from egonav.sim.camera_effects import CameraEffects
 from egonav.sim.env import NavigationEnv
 from egonav.sim.episodes import EVAL_SCENES, Episode, sample_episode, scene_order
-from egonav.sim.camera_effects import CameraEffects
 from egonav.sim.render import Lighting
 from egonav.sim.robot import RobotConfig
 from egonav.trace import STAGES, Phase, StepTrace
