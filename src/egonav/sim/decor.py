@@ -18,7 +18,7 @@ import numpy as np
 from egonav.sim.scene import Box, Semantic
 from egonav.sim.textures import prints
 
-__all__ = ["Part", "Room", "dress_piece", "piece_boxes", "room_decor"]
+__all__ = ["Part", "Room", "door_leaves", "dress_piece", "piece_boxes", "room_decor"]
 
 CEILING_M = 2.6
 WALL_HALF_THICKNESS_M = 0.05

@@ -46,6 +46,7 @@ class _Builder:
         self.look = np.random.default_rng([seed, 0xDEC0])
         self.decor: list[Box] = []
         self.uses: list[str] = []  # what each floor rectangle is (see decor.Room)
+        self.floor_boxes: list[int] = []  # index in ``boxes`` of each floor rectangle's box
         self.openings: list[tuple[str, float, float, float]] = []
         self.plan = WallPlan(height_m=WALL_HEIGHT_M)
         self.boxes: list[Box] = []
@@ -76,6 +77,7 @@ class _Builder:
         self.floor_rects.append(rect)
         self.uses.append(use)
         floor = self.material(f"floor{len(self.rooms) % 3}", _FLOORS)
+        self.floor_boxes.append(len(self.boxes))
         self.boxes.append(Box(((x0 + x1) / 2, (y0 + y1) / 2, -0.01), ((x1 - x0) / 2, (y1 - y0) / 2, 0.01), 0.0,
                               Semantic.FLOOR, floor))
         if walls:
@@ -84,9 +86,7 @@ class _Builder:
 
     def retile(self, room_index: int, kinds: tuple[str, ...]) -> None:
         """Give one room a floor of its own (a look material; the floor's geometry stays)."""
-        k = next(i for i, b in enumerate(self.boxes) if b.semantic == Semantic.FLOOR
-                 and abs(b.centre[0] - sum(self.floor_rects[room_index][::2]) / 2) < 1e-9
-                 and abs(b.centre[1] - sum(self.floor_rects[room_index][1::2]) / 2) < 1e-9)
+        k = self.floor_boxes[room_index]
         old = self.boxes[k]
         self.boxes[k] = Box(old.centre, old.half, old.yaw, old.semantic, self.look_material(f"floor-room{room_index}", kinds))
 
@@ -151,10 +151,9 @@ class _Builder:
                                           self.look_material)
             self.decor += boxes
             lamps += room_lamps
-        centres = [o[2] for o in self.openings]
         for opening in self.openings:
-            others = [c for o, c in zip(self.openings, centres) if o is not opening and o[:2] == opening[:2]]
-            self.decor += door_leaves(opening, self.floor_rects, others, self.look, "door")
+            same_wall = [o[2] for o in self.openings if o is not opening and o[:2] == opening[:2]]
+            self.decor += door_leaves(opening, self.floor_rects, same_wall, self.look, "door")
         return Scene(self.family, self.seed, tuple(self.boxes + walls + [ceiling]), np.array(self.floor_rects),
                      np.array(self.rooms), dict(self.materials), tuple(self.decor), np.array(lamps).reshape(-1, 3))
 
@@ -171,6 +170,7 @@ def _furniture(kind: str, cx: float, cy: float, yaw: float, b: _Builder, materia
     """Boxes of one piece (its decor goes to ``b.decor``); parts are given in the piece frame (x along its
     width, −y toward its back). ``material`` replaces the piece's own (a row of identical desks);
     ``used_from_back`` turns the dressing round (a desk whose chair stands at its back)."""
+    # drawn even when ``material`` replaces it: the layout generator's stream includes the draw
     mat = b.material(f"{kind}{int(b.rng.integers(2))}", _PIECE_KINDS.get(kind, _DEFAULT_PIECE_KINDS))
     mat = material or mat
     w, d = _FOOTPRINTS[kind]
