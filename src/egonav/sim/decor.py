@@ -51,7 +51,7 @@ def piece_boxes(parts: list[Part], cx: float, cy: float, yaw: float, semantic: S
 def dress_piece(kind: str, footprint: tuple[float, float], material: str, rng: np.random.Generator,
                 look: MaterialFn) -> list[tuple[Part, Semantic]]:
     """Decor parts of one piece of furniture of ``kind`` with footprint (width, depth) in metres; every
-    part stays within the footprint, or 5 mm proud of its front (shelf and cabinet fronts)."""
+    part stays within the footprint, or 6 mm proud of its front (shelf and cabinet fronts)."""
     w, d = footprint
     out: list[tuple[Part, Semantic]] = []
     furn, clutter = Semantic.FURNITURE, Semantic.CLUTTER
