@@ -226,16 +226,18 @@ def _load_initial_weights(model: GNM, init: str, data_spacing_m: float) -> str:
     from egonav.checkpoints import CheckpointError
     from egonav.prediction.gnm_sim import load_any_gnm, load_gnm_sim
 
-    source, spacing = load_any_gnm(init)
+    if init == "gnm-sim" or str(init).endswith(".safetensors"):  # read once: weights and their metadata
+        source, meta = load_gnm_sim(None if init == "gnm-sim" else init)
+        spacing = float(meta["metric_waypoint_spacing"])
+        history = f", fine-tuned from {meta['fine_tuned_from']}" if "fine_tuned_from" in meta else ""
+        record = f"{Path(init).name} ({meta.get('epochs', '?')} epochs{history})"
+    else:
+        (source, spacing), record = load_any_gnm(init), Path(init).name
     if spacing is None or abs(spacing - data_spacing_m) > 0.01 * data_spacing_m:
         raise CheckpointError(f"{init}: waypoint unit {spacing} m does not match the data's {data_spacing_m} m; "
                               "a fine-tune must keep the unit its outputs are in")
     model.load_state_dict({k: v.float() for k, v in source.state_dict().items()}, strict=True)
-    if init != "gnm-sim" and not str(init).endswith(".safetensors"):
-        return Path(init).name
-    _, meta = load_gnm_sim(None if init == "gnm-sim" else init)
-    history = f", fine-tuned from {meta['fine_tuned_from']}" if "fine_tuned_from" in meta else ""
-    return f"{Path(init).name} ({meta.get('epochs', '?')} epochs{history})"
+    return record
 
 
 def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path:
