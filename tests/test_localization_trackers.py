@@ -18,11 +18,13 @@ from egonav.vpr.matching import NodeDescriptors
 RGB = np.zeros((16, 16, 3), np.uint8)
 
 
-def _chain(descriptors: np.ndarray, spacing: float = 0.25) -> TopoMap:
-    """A straight chain along +x, one view per node facing +x."""
+def _chain(descriptors: np.ndarray, spacing: float = 0.25, xy: np.ndarray | None = None) -> TopoMap:
+    """A chain of nodes at ``xy`` (default: along +x, ``spacing`` apart), one view per node facing +x."""
     n = len(descriptors)
     views = tuple(MapView(RGB, None, 0, i, 0.0, yaw=0.0) for i in range(n))
-    poses = np.column_stack([np.arange(n) * spacing, np.zeros(n), np.zeros(n)])
+    if xy is None:
+        xy = np.column_stack([np.arange(n) * spacing, np.zeros(n)])
+    poses = np.column_stack([xy, np.zeros(n)])
     edges = np.column_stack([np.arange(n - 1), np.arange(1, n)])
     return TopoMap(poses, views, np.arange(n), edges, DescriptorSet("test", np.asarray(descriptors, np.float32)))
 
@@ -93,8 +95,8 @@ def test_bayes_tracker_follows_the_views_along_the_path():
 # ------------------------------------------------------------------------------------------ odometry
 
 
-def _odometry_tracker(descriptors: np.ndarray, **config) -> OdometryTracker:
-    topomap = _chain(descriptors)
+def _odometry_tracker(descriptors: np.ndarray, xy: np.ndarray | None = None, **config) -> OdometryTracker:
+    topomap = _chain(descriptors, xy=xy)
     nodes = NodeDescriptors(topomap, "test", descriptors.shape[1])
     return OdometryTracker(np.arange(len(descriptors)), nodes, LocalizationConfig(**config), topomap=topomap)
 
@@ -126,6 +128,23 @@ def test_odometry_sideways_motion_is_a_lateral_offset_and_the_heading_turns():
     step = tracker.step(same[0], _ahead(0.3))  # facing +y now: 0.3 m to the left of Γ
     assert tracker.lateral == pytest.approx(0.3) and step.pose.y == pytest.approx(0.3)
     assert step.pose.yaw == pytest.approx(np.pi / 2)
+
+
+def test_odometry_a_robot_cutting_a_corner_progresses_along_both_segments():
+    # Γ: 1 m along +x, then 1 m along +y. The robot drives 0.5 m, then straight to (1, 0.5): the nearest
+    # point of Γ ends 1.5 m along it (the displacement's component along the first segment is only 1 m)
+    leg = np.arange(0.0, 1.0, 0.25)
+    xy = np.vstack([np.column_stack([leg, 0 * leg]), np.column_stack([1 + 0 * leg, leg]), [[1.0, 1.0]]])
+    same = np.tile(np.eye(4, dtype=np.float32)[:1], (len(xy), 1))
+    tracker = _odometry_tracker(same, xy, start_sigma_m=0.05, lateral_decay_m=0.0)
+    tracker.step(same[0])
+    for _ in range(5):
+        tracker.step(same[0], _ahead(0.1))
+    tracker.step(same[0], Motion(increment=Pose2D(0.0, 0.0, np.pi / 4), measured=True))
+    for _ in range(5):
+        step = tracker.step(same[0], _ahead(np.hypot(0.5, 0.5) / 5))
+    assert tracker.along_m == pytest.approx(1.5, abs=0.05)
+    assert (step.pose.x, step.pose.y) == pytest.approx((1.0, 0.5), abs=0.05)
 
 
 def test_odometry_views_pull_the_belief_to_the_matching_node():

@@ -4,8 +4,9 @@ State: a belief over the arclength s along Γ (cells of ``CELL_M``), and the rob
 heading θ in the map frame. Every cycle:
 
 1. **Motion.** The odometry increment (base frame of the last cycle; dead-reckoned from the command, with
-   a larger noise, where the robot has no odometry) is turned into the map frame with θ and moves p; its
-   component along Γ's tangent shifts the belief (a Gaussian of σ = ``motion_sigma_m`` + noise fraction ×
+   a larger noise, where the robot has no odometry) is turned into the map frame with θ and moves p; the
+   advance of p's nearest point of Γ (its arclength; at a corner that p cuts, more than the displacement's
+   component along either segment) shifts the belief (a Gaussian of σ = ``motion_sigma_m`` + noise fraction ×
    distance); its rotation turns θ. p's offset from Γ (its distance to the nearest point of Γ) decays over
    ``lateral_decay_m`` of travel along Γ.
 2. **Likelihood.** Once the robot has moved ``keyframe_spacing_m`` or turned ``keyframe_turn_rad`` since the
@@ -181,9 +182,11 @@ class OdometryTracker:
         fraction = c.odometry_noise_fraction if motion.measured else c.command_noise_fraction
         cos, sin = np.cos(self.heading), np.sin(self.heading)
         displacement = np.array([cos * increment.x - sin * increment.y, sin * increment.x + cos * increment.y])
-        _, tangent = self.frame_at(self.along_m)
-        ds = float(displacement @ tangent)
+        # progress along Γ is how far the nearest point of Γ moved, not the displacement's projection on
+        # the tangent at s̄: a robot cutting a corner progresses along both of its segments
+        before, _ = self.nearest_on_path(self.xy)
         self.xy = self.xy + displacement
+        ds = self.nearest_on_path(self.xy)[0] - before
         if c.lateral_decay_m > 0:
             _, foot = self.nearest_on_path(self.xy)
             self.xy = foot + (self.xy - foot) * float(np.exp(-abs(ds) / c.lateral_decay_m))
