@@ -165,6 +165,15 @@ def test_odometry_the_same_view_while_standing_still_is_not_new_evidence():
     assert step.m == 0
 
 
+def test_odometry_turning_back_and_forth_shows_no_new_view():
+    basis = np.linalg.qr(np.random.default_rng(1).standard_normal((32, 32)))[0][:16].astype(np.float32)
+    tracker = _odometry_tracker(basis)
+    tracker.step(basis[0])
+    for k in range(8):  # ±0.2 rad: never 0.3 rad (net) from where the views last weighed the belief
+        step = tracker.step(basis[2], Motion(increment=Pose2D(0.0, 0.0, 0.2 if k % 2 == 0 else -0.2), measured=True))
+    assert step.m == 0
+
+
 def test_odometry_belief_collapses_after_contradicting_cycles():
     basis = np.linalg.qr(np.random.default_rng(2).standard_normal((32, 32)))[0][:16].astype(np.float32)
     tracker = _odometry_tracker(basis, start_sigma_m=0.05, collapse_cycles=3)

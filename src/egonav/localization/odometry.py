@@ -9,9 +9,9 @@ heading θ in the map frame. Every cycle:
    component along either segment) shifts the belief (a Gaussian of σ = ``motion_sigma_m`` + noise fraction ×
    distance); its rotation turns θ. p's offset from Γ (its distance to the nearest point of Γ) decays over
    ``lateral_decay_m`` of travel along Γ.
-2. **Likelihood.** Once the robot has moved ``keyframe_spacing_m`` or turned ``keyframe_turn_rad`` since the
-   last weighing (a view seen again while standing is not new evidence: weighing it every cycle would
-   let one aliased view outweigh the odometry), each node of Γ is weighed by its best view within
+2. **Likelihood.** Once the robot has moved ``keyframe_spacing_m`` or turned ``keyframe_turn_rad`` (net) since the
+   last weighing (a view seen again while standing, or after turning back, is not new evidence: weighing
+   it every cycle would let one aliased view outweigh the odometry), each node of Γ is weighed by its best view within
    ``heading_tolerance_rad`` of θ:
    L = exp(−β·λ·d), d = sqrt(2 − 2·s) of the VPR similarity s, λ calibrated on the first query as PlaceNav's
    filter does (δ = ``bayes_delta``), β = ``likelihood_exponent`` < 1 tempering evidence whose errors
@@ -78,7 +78,7 @@ class OdometryTracker:
         self.xy = self.node_xy[0].copy()
         self.lam: float | None = None
         self._contradictions = 0
-        self._since_update = (np.inf, np.inf)  # travel (m) and turn (rad) since the views last weighed the belief
+        self._since_update = (np.inf, np.inf)  # travel (m) and net turn (rad) since the views last weighed the belief
 
     @property
     def along_m(self) -> float:
@@ -137,7 +137,7 @@ class OdometryTracker:
             self._move(motion)
         node_sims = self._facing_similarity(view_sims)
         travel, turn = self._since_update
-        fresh = travel >= c.keyframe_spacing_m or turn >= c.keyframe_turn_rad
+        fresh = travel >= c.keyframe_spacing_m or abs(turn) >= c.keyframe_turn_rad
         if fresh:  # a new view: the same view seen again is not new evidence
             self._weigh(node_sims)
             self._since_update = (0.0, 0.0)
@@ -192,7 +192,8 @@ class OdometryTracker:
             self.xy = foot + (self.xy - foot) * float(np.exp(-abs(ds) / c.lateral_decay_m))
         self.heading = float(wrap_angle(self.heading + increment.yaw))
         travel, turn = self._since_update
-        self._since_update = (travel + float(np.hypot(increment.x, increment.y)), turn + abs(increment.yaw))
+        # the net turn: turning back shows the views already weighed again
+        self._since_update = (travel + float(np.hypot(increment.x, increment.y)), turn + increment.yaw)
         sigma = c.motion_sigma_m + fraction * float(np.hypot(increment.x, increment.y))
         reach = int(np.ceil((abs(ds) + 4.0 * sigma) / CELL_M))
         offsets = np.arange(-reach, reach + 1) * CELL_M
