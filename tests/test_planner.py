@@ -140,6 +140,22 @@ def test_hysteresis_keeps_the_last_group_on_a_near_tie():
     assert (again.rotation_deg, again.group) == (first.rotation_deg, first.group)
 
 
+def _at_bearing(deg: float, rho: float = 2.0) -> np.ndarray:
+    return rho * np.array([math.cos(math.radians(deg)), math.sin(math.radians(deg))])
+
+
+def test_a_turn_toward_the_waypoint_goes_on_until_it_is_well_inside_the_view():
+    # 90° camera, 3° margin: the view's limit is 42°, and a turn ends 15° inside it, below 27°
+    fresh = FalcoPlanner(CFG, 90.0)
+    assert fresh.plan(np.zeros((0, 3)), _at_bearing(35.0), DEFAULT).status == "path"
+    turning = FalcoPlanner(CFG, 90.0)
+    assert turning.plan(np.zeros((0, 3)), _at_bearing(50.0), DEFAULT).status == "turn"
+    assert turning.plan(np.zeros((0, 3)), _at_bearing(35.0), DEFAULT).status == "turn"
+    assert turning.plan(np.zeros((0, 3)), _at_bearing(-28.0), DEFAULT).status == "turn"
+    assert turning.plan(np.zeros((0, 3)), _at_bearing(26.0), DEFAULT).status == "path"
+    assert turning.plan(np.zeros((0, 3)), _at_bearing(35.0), DEFAULT).status == "path"  # entering needs 42°
+
+
 def test_follower_turns_then_drives_within_limits():
     planner = FalcoPlanner(CFG, 90.0)
     plan = planner.plan(np.zeros((0, 3)), np.array([2.0, 0.8]), DEFAULT)

@@ -51,6 +51,10 @@ class PlannerConfig(StageConfig):
                                     unit="1/deg", source="Falco dirWeight 0.02", lo=0.001, hi=1.0)
     hysteresis: float = param(0.2, doc="the group chosen last cycle scores this fraction higher (against flip-flopping)",
                               source="our choice (Falco has none)", lo=0.0, hi=5.0)
+    turn_hysteresis_deg: float = param(15.0, doc="a turn in place toward a waypoint outside the view goes on until "
+                                       "the waypoint is this far inside the view's limit (against turning toward it "
+                                       "and away along a path by turns)", unit="deg", source="our choice",
+                                       lo=0.0, hi=90.0)
     scale_step: float = param(0.25, doc="retraction: S shrinks by this per level", source="Falco pathScaleStep 0.25",
                               lo=0.01, hi=5.0)
     horizon_step_m: float = param(0.5, doc="retraction: R shrinks by this per level once S is at its floor",

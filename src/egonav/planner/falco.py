@@ -17,7 +17,8 @@ Each cycle, for the trajectory scale S, tolerance N, horizon R and the refined w
    is farther.
 
 A waypoint outside the field of view (behind the robot included) gives status "turn" (turn in place
-toward it, never drive into unseen space); one within 0.1 m gives "arrived"; a non-finite one "invalid".
+toward it, never drive into unseen space), and so does one still less than ``turn_hysteresis_deg`` inside
+the view's limit while the last cycle turned; one within 0.1 m gives "arrived"; a non-finite one "invalid".
 """
 
 from __future__ import annotations
@@ -113,17 +114,19 @@ def _escape_sign(points: np.ndarray, dist: np.ndarray) -> float:
 
 
 class FalcoPlanner:
-    """Plans one cycle at a time; keeps only the last choice (for hysteresis)."""
+    """Plans one cycle at a time; keeps only the last choice and whether it turned (for hysteresis)."""
 
     def __init__(self, config: PlannerConfig, hfov_deg: float) -> None:
         self.config, self.hfov_deg = config, hfov_deg
         self._last: tuple[float, int] | None = None
+        self._turning = False
         start, groups = library_paths()
         first = np.array([np.flatnonzero(groups == g)[0] for g in range(NUM_GROUPS)])
         self._start = start[first, : int(round(START_LENGTH / SAMPLE_DR)) + 1]  # (7, 101, 2) shared first metre
 
     def reset(self) -> None:
         self._last = None
+        self._turning = False
 
     def clearance_m(self, scale: float) -> float:
         """The footprint radius plus the margin scaled by S (the reference scales its whole 0.45 m by S)."""
@@ -155,7 +158,9 @@ class FalcoPlanner:
         if rho < self.config.arrival_radius_m:
             return PlanResult("arrived", np.zeros((0, 2)), params, 0, reason="waypoint reached")
         bearing = math.degrees(math.atan2(wp[1], wp[0]))
-        if abs(bearing) > self.hfov_deg / 2.0 - self.config.fov_margin_deg:
+        limit = self.hfov_deg / 2.0 - self.config.fov_margin_deg
+        self._turning = abs(bearing) > limit - (self.config.turn_hysteresis_deg if self._turning else 0.0)
+        if self._turning:
             return PlanResult("turn", np.zeros((0, 2)), params, 0,
                               reason=f"waypoint at {bearing:.0f}° is outside the camera's view: turn toward it")
         pts = points[:, :2].astype(float)
