@@ -5,14 +5,14 @@ heading θ in the map frame. Every cycle:
 
 1. **Motion.** The odometry increment (base frame of the last cycle; dead-reckoned from the command, with
    a larger noise, where the robot has no odometry) is turned into the map frame with θ and moves p; the
-   advance of p's nearest point of Γ (its arclength; at a corner that p cuts, more than the displacement's
-   component along either segment) shifts the belief (a Gaussian of σ = ``motion_sigma_m`` + noise fraction ×
-   distance); its rotation turns θ. p's offset from Γ (its distance to the nearest point of Γ) decays over
+   advance of p's nearest point of Γ (its arclength; at a corner that p cuts, more than the
+   displacement's component along either segment) shifts the belief (a Gaussian of σ =
+   ``motion_sigma_m`` + noise fraction × distance); its rotation turns θ. p's offset from Γ (its distance to the nearest point of Γ) decays over
    ``lateral_decay_m`` of travel along Γ.
-2. **Likelihood.** Once the robot has moved ``keyframe_spacing_m`` or turned ``keyframe_turn_rad`` (net) since the
-   last weighing (a view seen again while standing, or after turning back, is not new evidence: weighing
-   it every cycle would let one aliased view outweigh the odometry), each node of Γ is weighed by its best view within
-   ``heading_tolerance_rad`` of θ:
+2. **Likelihood.** Once the robot has moved ``keyframe_spacing_m`` or turned ``keyframe_turn_rad`` (net)
+   since the last weighing (a view seen again while standing, or after turning back, is not new evidence:
+   weighing it every cycle would let one aliased view outweigh the odometry), each node of Γ is weighed by
+   its best view within ``heading_tolerance_rad`` of θ:
    L = exp(−β·λ·d), d = sqrt(2 − 2·s) of the VPR similarity s, λ calibrated on the first query as PlaceNav's
    filter does (δ = ``bayes_delta``), β = ``likelihood_exponent`` < 1 tempering evidence whose errors
    persist from one view to the next; nodes without such a view take the median likelihood (no evidence);
