@@ -7,8 +7,8 @@ heading θ in the map frame. Every cycle:
    a larger noise, where the robot has no odometry) is turned into the map frame with θ and moves p; the
    advance of p's nearest point of Γ (its arclength; at a corner that p cuts, more than the
    displacement's component along either segment) shifts the belief (a Gaussian of σ =
-   ``motion_sigma_m`` + noise fraction × distance); its rotation turns θ. p's offset from Γ (its distance to the nearest point of Γ) decays over
-   ``lateral_decay_m`` of travel along Γ.
+   ``motion_sigma_m`` + noise fraction × distance); its rotation turns θ. p's offset from Γ (its distance
+   to the nearest point of Γ) decays over ``lateral_decay_m`` of travel along Γ.
 2. **Likelihood.** Once the robot has moved ``keyframe_spacing_m`` or turned ``keyframe_turn_rad`` (net)
    since the last weighing (a view seen again while standing, or after turning back, is not new evidence:
    weighing it every cycle would let one aliased view outweigh the odometry), each node of Γ is weighed by
