@@ -54,6 +54,7 @@ def test_demo_writes_its_figures_and_tables(tmp_path):
     result = CliRunner().invoke(main, ["demo", "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert "per-stage latency" in result.output and "SPL" in result.output
+    assert "running egonav+ " in result.output  # the headline preset unless --preset or the file names another
     for name in ("trajectory.png", "episode.gif", "step0_debug.png", "step0_refinement.png", "tables.md"):
         assert (tmp_path / name).exists(), name
 

@@ -164,6 +164,16 @@ def test_a_file_and_a_preset_that_disagree_are_refused(tmp_path):
     assert resolve_config("placenav", path).config == preset("placenav")
 
 
+def test_a_file_without_a_preset_key_builds_on_the_default_preset_given(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text("planner:\n  speed_v0_mps: 0.3\n")
+    resolved = resolve_config(None, path, default_preset="egonav+")
+    assert resolved.config.localization.tracker == "odometry" and resolved.config.planner.speed_v0_mps == 0.3
+    assert resolve_config(None, path).config.localization.tracker == "window"  # egonav, the usual default
+    path.write_text("preset: placenav\n")
+    assert resolve_config(None, path, default_preset="egonav+").config == preset("placenav")
+
+
 def test_a_missing_config_file_is_named(tmp_path):
     with pytest.raises(ConfigError, match="cannot read .*absent.yaml"):
         resolve_config(None, tmp_path / "absent.yaml")

@@ -28,6 +28,7 @@ from egonav.topomap.build import MapBuildConfig
 from egonav.vpr import VprConfig
 
 __all__ = [
+    "HEADLINE_PRESET",
     "PRESETS",
     "AgentConfig",
     "ResolvedConfig",
@@ -107,6 +108,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 """Each preset as overrides of the default (full ``egonav``) configuration; see DESIGN.md section 5."""
 
+HEADLINE_PRESET = "egonav+"
+"""The preset the demo runs: the paper's method with the robot's wheel odometry (``egonav`` stays the
+paper's, and the default everywhere else)."""
+
 
 def _nest(overrides: Mapping[str, Any]) -> dict[str, Any]:
     nested: dict[str, Any] = {}
@@ -181,26 +186,30 @@ class ResolvedConfig:
         return ResolvedConfig(config, self.name, {**self.sources, **{k: source for k in overrides}})
 
 
-def _split_preset(data: Mapping[str, Any], preset_name: str | None, origin: str) -> tuple[str, dict[str, Any]]:
+def _split_preset(data: Mapping[str, Any], preset_name: str | None, origin: str,
+                  default_preset: str = "egonav") -> tuple[str, dict[str, Any]]:
     """(base preset, section overrides) of a parsed file or mapping whose optional ``preset`` key names the
-    base; an explicit ``preset_name`` must agree with it."""
+    base (``default_preset`` where neither it nor ``preset_name`` does); an explicit ``preset_name`` must
+    agree with it."""
     data = dict(data)
     named = data.pop("preset", None)
     if named is not None and not isinstance(named, str):
         raise ConfigError("preset", f"expected a preset name, got {named!r}; allowed: " + ", ".join(PRESETS))
     if named is not None and preset_name is not None and named != preset_name:
         raise ConfigError("preset", f"{origin} sets preset {named!r} but --preset is {preset_name!r}")
-    return preset_name or named or "egonav", data
+    return preset_name or named or default_preset, data
 
 
-def resolve_config(preset_name: str | None = None, config_file: str | Path | None = None) -> ResolvedConfig:
-    """The preset (default ``egonav``) with the YAML file on top, section by section.
+def resolve_config(preset_name: str | None = None, config_file: str | Path | None = None, *,
+                   default_preset: str = "egonav") -> ResolvedConfig:
+    """The preset (default: the file's ``preset`` key, else ``default_preset``) with the YAML file on top,
+    section by section.
 
     The file may name its base with a top-level ``preset`` key; given together with ``preset_name`` the two
     must agree. Unknown keys, wrong types and out-of-range values raise :class:`ConfigError`.
     """
     file_data = _read_yaml(Path(config_file)) if config_file is not None else {}
-    base_name, data = _split_preset(file_data, preset_name, str(config_file))
+    base_name, data = _split_preset(file_data, preset_name, str(config_file), default_preset)
     base = preset(base_name)  # an unknown name is a ConfigError listing the presets
     sources = {key: f"preset {base_name}" for key in PRESETS[base_name]}
     config = config_from_mapping(AgentConfig, data, base=base)

@@ -10,7 +10,7 @@ import numpy as np
 
 from egonav.bench.report import write_reports
 from egonav.bench.runner import EpisodeSpec, RunOptions, simulate
-from egonav.config import require_implemented, resolve_config
+from egonav.config import HEADLINE_PRESET, require_implemented, resolve_config
 from egonav.trace import STAGES
 from egonav.viz.debug_panel import save_debug_panel
 from egonav.viz.movie import save_gif
@@ -26,11 +26,11 @@ MOVIE_EVERY = 2  # every second camera frame goes into the GIF
 
 def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str], None] = print,
              predictor: str = "gnm-sim", config_file: Path | None = None) -> dict:
-    """Run the demo episode with a preset (default ``egonav``) and/or a configuration file on top; write
-    figures and tables to ``out_dir``; return the episode's record."""
+    """Run the demo episode with a preset (default: the file's, else ``HEADLINE_PRESET``) and/or a configuration
+    file on top; write figures and tables to ``out_dir``; return the episode's record."""
     started = time.perf_counter()
     options = RunOptions(predictor=predictor, cache_dir=str(out_dir / "cache"))
-    resolved = resolve_config(preset_name, config_file)
+    resolved = resolve_config(preset_name, config_file, default_preset=HEADLINE_PRESET)
     spec = EpisodeSpec(resolved.name, DEMO_LEVEL, DEMO_SEED, resolved.config)
     resolved = spec.resolved(options)
     require_implemented(resolved.config, f"the demo's configuration {resolved.name}")  # before the scene is built

@@ -8,6 +8,7 @@ import click
 
 from egonav.cli._common import csv_list, path_option
 from egonav.cli.config import config_options
+from egonav.config import HEADLINE_PRESET
 from egonav.files import require_writable
 
 __all__ = ["bench", "demo", "report"]
@@ -100,7 +101,7 @@ def report(run_dir: Path, plots: bool) -> None:
 
 @click.command("demo")
 @path_option("--out", "out_dir", default=Path("demo-output"), show_default=True, file_okay=False)
-@config_options
+@config_options(default_preset=HEADLINE_PRESET)
 @click.option("--predictor", default="gnm-sim", show_default=True, help=_PREDICTOR_HELP)
 def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predictor: str) -> None:
     """The main job: build a scene, collect its map, run one medium episode, print SR/SPL and latency, plot."""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import click
@@ -12,12 +13,15 @@ from egonav.config import PRESETS, dump_config, missing_stages, resolve_config
 __all__ = ["config_group", "config_options"]
 
 
-def config_options(f):
-    """``--preset`` and ``--config``: a preset, with a YAML file on top (either alone)."""
+def config_options(f=None, *, default_preset: str = "egonav"):
+    """``--preset`` and ``--config``: a preset, with a YAML file on top (either alone); as
+    ``@config_options(default_preset=NAME)`` for a command whose base preset is another."""
+    if f is None:
+        return functools.partial(config_options, default_preset=default_preset)
     f = path_option("--config", "config_file", default=None, dir_okay=False,
                     help="A YAML configuration on top of the preset (its own 'preset' key may pick the base).")(f)
     return click.option("--preset", "preset_name", type=click.Choice(list(PRESETS)), default=None,
-                        help="Base preset (default: the file's 'preset' key, else egonav).")(f)
+                        help=f"Base preset (default: the file's 'preset' key, else {default_preset}).")(f)
 
 
 @click.group("config")
