@@ -193,20 +193,6 @@ def test_odometry_arrival_is_the_pose_estimate_near_the_goal_node():
     assert step.reached_goal
 
 
-@pytest.mark.parametrize(("beside_m", "reached"), [(0.4, True), (0.6, False)])
-def test_odometry_arrival_allows_the_odometry_drift_across_the_path(beside_m, reached):
-    same = np.tile(np.eye(4, dtype=np.float32)[:1], (9, 1))  # Γ of 2 m along +x
-    tracker = _odometry_tracker(same, start_sigma_m=0.05, lateral_decay_m=0.0)
-    tracker.step(same[0])
-    tracker.step(same[0], Motion(increment=Pose2D(0.0, 0.0, np.pi / 2), measured=True))
-    tracker.step(same[0], _ahead(beside_m))  # sideways off Γ: no progress along it
-    tracker.step(same[0], Motion(increment=Pose2D(0.0, 0.0, -np.pi / 2), measured=True))
-    for _ in range(19):
-        step = tracker.step(same[0], _ahead(0.1))
-    assert tracker.along_m >= 2.0 - 0.3 and tracker.lateral == pytest.approx(beside_m, abs=0.02)
-    assert step.reached_goal is reached
-
-
 def test_odometry_tracker_needs_the_map():
     same = np.tile(np.eye(4, dtype=np.float32)[:1], (3, 1))
     nodes = NodeDescriptors(_chain(same), "test", 4)

@@ -191,11 +191,7 @@ class LocalizationConfig(StageConfig):
     collapse_cycles: int = param(10, doc="odometry: this many contradicting cycles in a row collapse the belief "
                                  "(recovery starts)", source="our choice (2 s at 5 Hz)", lo=1, hi=10000)
     arrival_radius_m: float = param(0.3, doc="odometry: the goal is reached when the pose estimate is this close "
-                                    "to the goal node along Γ", unit="m", source="our choice", lo=0.01, hi=10.0)
-    arrival_lateral_m: float = param(
-        0.5, doc="odometry: ... and at most this far beside Γ (the views correct the estimate along Γ, not across "
-        "it: across, it is the odometry's drift)", unit="m", source="our choice (half the 1 m success radius)",
-        lo=0.0, hi=10.0)
+                                    "to the goal node", unit="m", source="our choice", lo=0.01, hi=10.0)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -26,9 +26,7 @@ heading θ in the map frame. Every cycle:
    of the best node's for ``collapse_cycles`` weighings in a row, the step reports a jump (the agent
    starts its recovery).
 
-The goal is reached when the pose estimate is within ``arrival_radius_m`` of the goal node along Γ and
-within ``arrival_lateral_m`` of Γ across it: the views correct the estimate along Γ only, so across it
-the estimate carries the odometry's drift, which a robot at the goal cannot drive off.
+The goal is reached when the pose estimate is within ``arrival_radius_m`` of the goal node.
 """
 
 from __future__ import annotations
@@ -159,7 +157,7 @@ class OdometryTracker:
         last = len(self.path) - 1
         sub = min(m + c.lookahead_nodes, last)
         raw = int(np.argmax(node_sims)) if np.isfinite(node_sims).any() else m
-        reached = self.node_s[-1] - along <= c.arrival_radius_m and abs(self.lateral) <= c.arrival_lateral_m
+        reached = pose.distance_to(Pose2D(*self.node_xy[last], 0.0)) <= c.arrival_radius_m
         return TrackStep(raw, m, int(self.path[m]), int(self.view_ids[view]), sub, int(self.path[sub]),
                          float(view_sims[view]), self._contradictions >= c.collapse_cycles, bool(reached), pose,
                          bool(confident))
