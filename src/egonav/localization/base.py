@@ -178,8 +178,8 @@ class LocalizationConfig(StageConfig):
     compass_trust_rad: float = param(0.15, doc="odometry: a compass reading larger than this is not used (the "
                                      "compass searches ±22° and saturates on views that do not overlap)", unit="rad",
                                      source="our choice", lo=0.0, hi=1.0)
-    keyframe_turn_rad: float = param(0.3, doc="odometry: the views weigh the belief again after this much turning "
-                                     "(or keyframe_spacing_m of travel)", unit="rad", source="our choice", lo=0.01,
+    keyframe_turn_rad: float = param(0.3, doc="odometry: the views weigh the belief again after this much net "
+                                     "turning (or keyframe_spacing_m of travel)", unit="rad", source="our choice", lo=0.01,
                                      hi=6.3)
     lateral_decay_m: float = param(
         8.0, doc="odometry: the lateral offset from Γ estimated by odometry decays over this much travel along Γ "

@@ -186,9 +186,9 @@ class OdometryTracker:
         # the tangent at s̄: a robot cutting a corner progresses along both of its segments
         before, _ = self.nearest_on_path(self.xy)
         self.xy = self.xy + displacement
-        ds = self.nearest_on_path(self.xy)[0] - before
+        after, foot = self.nearest_on_path(self.xy)
+        ds = after - before
         if c.lateral_decay_m > 0:
-            _, foot = self.nearest_on_path(self.xy)
             self.xy = foot + (self.xy - foot) * float(np.exp(-abs(ds) / c.lateral_decay_m))
         self.heading = float(wrap_angle(self.heading + increment.yaw))
         travel, turn = self._since_update
