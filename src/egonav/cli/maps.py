@@ -77,7 +77,7 @@ def map_info(map_dir: Path) -> None:
 def _descriptor_options(f):
     from egonav.vpr import DESCRIPTORS, VprConfig
 
-    f = path_option("--checkpoint", default=None, dir_okay=False, help="Checkpoint of a learned backend (mixvpr).")(f)
+    f = path_option("--checkpoint", default=None, dir_okay=False, help="Checkpoint of a learned backend (mixvpr: required; vpr-sim: default the shipped weights).")(f)
     return click.option("--backend", type=click.Choice(list(DESCRIPTORS.names())), default=VprConfig().backend,
                         show_default=True, help="Descriptor backend.")(f)
 

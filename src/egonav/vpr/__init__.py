@@ -17,6 +17,8 @@ DESCRIPTORS.register("thumbnail", "egonav.vpr.classical:thumbnail_backend",
                      doc="weight-free: patch-normalised 40×30 grey thumbnails")
 DESCRIPTORS.register("hog", "egonav.vpr.classical:hog_backend",
                      doc="weight-free default: HOG of the 80×60 grey image")
+DESCRIPTORS.register("vpr-sim", "egonav.vpr.vpr_sim:vpr_sim_backend",
+                     doc="learned, shipped: small CNN + MixVPR aggregator trained on the simulator (256-d)")
 DESCRIPTORS.register("mixvpr", "egonav.vpr.mixvpr:mixvpr_backend", doc="MixVPR (ResNet-50; torch)",
                      needs_checkpoint=True)
 
@@ -26,11 +28,14 @@ class VprConfig(StageConfig):
     """Which descriptor backend localizes the robot."""
 
     backend: str = param(
-        "hog", doc="descriptor backend, a name of egonav.vpr.DESCRIPTORS (built in: 'hog', 'thumbnail', 'mixvpr')",
+        "hog", doc="descriptor backend, a name of egonav.vpr.DESCRIPTORS (built in: 'hog', 'thumbnail', 'vpr-sim', "
+        "'mixvpr')",
         source="DESIGN.md section 4; default chosen by benchmarks/vpr_eval.py", choices=DESCRIPTORS.names,
     )
-    checkpoint: str = param("", doc="checkpoint file of a learned backend ('' for weight-free backends)",
-                            source="user")
+    checkpoint: str = param("", doc="checkpoint file of a learned backend ('' for weight-free backends and for "
+                            "vpr-sim's shipped weights)", source="user")
+    runtime: str = param("auto", doc="what runs vpr-sim: onnxruntime, torch, or auto (onnxruntime when installed)",
+                         source="our choice", choices=("auto", "onnxruntime", "torch"))
 
 
 def make_descriptor(config: VprConfig) -> DescriptorBackend:

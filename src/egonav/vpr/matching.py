@@ -16,6 +16,14 @@ def describe_map(topomap: TopoMap, backend: DescriptorBackend, batch: int = 64) 
     return DescriptorSet(backend.name, np.concatenate(rows).astype(np.float32))
 
 
+def _registry_name(backend_name: str) -> str:
+    """The registry name a backend's ``name`` starts with ('hog-80x60-c10' → 'hog', 'vpr-sim-256' → 'vpr-sim')."""
+    from egonav.vpr import DESCRIPTORS
+
+    known = [n for n in DESCRIPTORS.names() if backend_name.startswith(n)]
+    return max(known, key=len) if known else backend_name
+
+
 class NodeDescriptors:
     """A map's view descriptors arranged for fast node matching.
 
@@ -27,7 +35,7 @@ class NodeDescriptors:
         d = topomap.descriptors
         if d is None:
             raise DescriptorMismatchError(
-                f"the map has no descriptors; run `egonav map describe MAPDIR --backend {backend_name.split('-')[0]}`")
+                f"the map has no descriptors; run `egonav map describe MAPDIR --backend {_registry_name(backend_name)}`")
         if d.backend != backend_name or d.dim != dim:
             raise DescriptorMismatchError(
                 f"the map's descriptors come from backend '{d.backend}' ({d.dim}-d), but the localizer uses "

@@ -23,7 +23,7 @@ from egonav.vpr.base import check_images
 if TYPE_CHECKING:
     from egonav.vpr import VprConfig
 
-__all__ = ["MixVPR", "MixVprBackend", "ResNet50Trunk", "mixvpr_backend"]
+__all__ = ["MixVPR", "MixVprAggregator", "MixVprBackend", "ResNet50Trunk", "mixvpr_backend"]
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -99,7 +99,10 @@ class _FeatureMixer(nn.Module):
         return x + self.mix(x)
 
 
-class _Aggregator(nn.Module):
+class MixVprAggregator(nn.Module):
+    """MixVPR's aggregator: ``mix_depth`` feature mixers over the flattened (h·w) positions, then channel
+    and row projections; unit-L2 output of out_channels × out_rows, channel-major. Any input size."""
+
     def __init__(self, in_channels: int, in_hw: int, out_channels: int, out_rows: int, mix_depth: int, mlp_ratio: int):
         super().__init__()
         self.mix = nn.Sequential(*[_FeatureMixer(in_hw, mlp_ratio) for _ in range(mix_depth)])
@@ -118,7 +121,7 @@ class MixVPR(nn.Module):
     def __init__(self, out_channels: int = 1024, out_rows: int = 4, mix_depth: int = 4, mlp_ratio: int = 1) -> None:
         super().__init__()
         self.backbone = ResNet50Trunk()
-        self.aggregator = _Aggregator(1024, 400, out_channels, out_rows, mix_depth, mlp_ratio)
+        self.aggregator = MixVprAggregator(1024, 400, out_channels, out_rows, mix_depth, mlp_ratio)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return self.aggregator(self.backbone(x))
