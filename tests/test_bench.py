@@ -1,5 +1,6 @@
 import json
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -122,3 +123,23 @@ def test_bench_cli_takes_the_odometry_noise_and_the_scene_set(tmp_path):
     bad = CliRunner().invoke(main, ["bench", "--presets", "egonav", "--odometry-noise", "loud", "--out",
                                     str(tmp_path / "x")])
     assert bad.exit_code != 0 and "--odometry-noise" in bad.output
+
+
+def test_a_cached_world_keeps_one_descriptor_file_per_backend(tmp_path):
+    from egonav.bench.world import load_world
+    from egonav.sim.robot import RobotConfig
+    from egonav.vpr import VprConfig, make_descriptor
+
+    hog, thumbnail = (make_descriptor(VprConfig(backend=name)) for name in ("hog", "thumbnail"))
+    world = load_world("playroom", 0, RobotConfig(), hog, tmp_path)
+    world.use_descriptors(thumbnail)
+    assert world.topomap.descriptors.backend == thumbnail.name
+    world.use_descriptors(hog)
+    assert world.topomap.descriptors.backend == hog.name
+    files = sorted(p.name for p in (tmp_path / "descriptors").glob("*.npy"))
+    assert files == sorted(f"playroom-0-320x240-{b.name}.npy" for b in (hog, thumbnail))
+    again = load_world("playroom", 0, RobotConfig(), thumbnail, tmp_path)  # from the cache, same vectors
+    assert np.array_equal(again.topomap.descriptors.vectors,
+                          thumbnail.describe([v.rgb for v in again.topomap.views]))
+    world.renderer.close()
+    again.renderer.close()

@@ -61,7 +61,7 @@ def test_a_missing_module_is_unavailable_not_a_crash(registry):
 
 
 def test_a_registered_descriptor_becomes_a_configuration_choice():
-    with pytest.raises(ConfigError, match="allowed: one of 'thumbnail', 'hog', 'mixvpr'"):
+    with pytest.raises(ConfigError, match="allowed: one of 'thumbnail', 'hog', 'vpr-sim', 'mixvpr'"):
         load_config({"vpr": {"backend": "tiny-test"}})
     DESCRIPTORS.register("tiny-test", fixed_descriptor)
     try:

@@ -25,11 +25,11 @@ MOVIE_EVERY = 2  # every second camera frame goes into the GIF
 
 
 def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str], None] = print,
-             predictor: str = "gnm-sim", config_file: Path | None = None) -> dict:
+             predictor: str = "gnm-sim", config_file: Path | None = None, vpr: str = "default") -> dict:
     """Run the demo episode with a preset (default: the file's, else ``HEADLINE_PRESET``) and/or a configuration
     file on top; write figures and tables to ``out_dir``; return the episode's record."""
     started = time.perf_counter()
-    options = RunOptions(predictor=predictor, cache_dir=str(out_dir / "cache"))
+    options = RunOptions(predictor=predictor, vpr=vpr, cache_dir=str(out_dir / "cache"))
     resolved = resolve_config(preset_name, config_file, default_preset=HEADLINE_PRESET)
     spec = EpisodeSpec(resolved.name, DEMO_LEVEL, DEMO_SEED, resolved.config)
     resolved = spec.resolved(options)
@@ -37,7 +37,7 @@ def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str]
     out_dir.mkdir(parents=True, exist_ok=True)
     robot = options.robot
     echo(f"building the scene, collecting its map and running {resolved.name} (config {resolved.digest}) with "
-         f"predictor {resolved.config.prediction.predictor} (level {DEMO_LEVEL}, seed {DEMO_SEED}) ...")
+         f"predictor {resolved.config.prediction.predictor}, descriptors {resolved.config.vpr.backend} (level {DEMO_LEVEL}, seed {DEMO_SEED}) ...")
     traces, frames, movie = [], [], []
 
     def collect(obs, trace) -> None:

@@ -45,10 +45,12 @@ def _write(out: Path, name: str, title: str, header: list[str], rows: list[list[
 
 
 def row_name(record: dict) -> str:
-    """A record's row in the tables: its configuration, with the ``--predictor`` it ran with (unless the
-    configuration's own), the camera effects, the odometry unless at its default noise, the scene set
+    """A record's row in the tables: its configuration, with the ``--predictor`` and ``--vpr`` it ran with
+    (unless the configuration's own), the camera effects, the odometry unless at its default noise, the scene set
     unless the evaluation scenes, and the diagnostic oracle, if any."""
-    name = record["preset"] if record["predictor"] == "default" else f"{record['preset']} ({record['predictor']})"
+    chosen = [record["predictor"]] if record["predictor"] != "default" else []
+    chosen += [f"vpr {record['vpr']}"] if record.get("vpr", "default") != "default" else []
+    name = f"{record['preset']} ({', '.join(chosen)})" if chosen else record["preset"]
     if record.get("camera_effects"):
         name += " +camera-effects"
     if "odometry_noise" in record and record["odometry_noise"] != 1.0:

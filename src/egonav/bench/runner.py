@@ -35,6 +35,7 @@ from egonav.sim.odometry import OdometryNoise
 from egonav.sim.render import Lighting
 from egonav.sim.robot import RobotConfig
 from egonav.trace import STAGES, Phase, StepTrace
+from egonav.vpr import vpr_overrides
 from egonav.vpr.base import DescriptorBackend
 
 __all__ = ["EpisodeRun", "EpisodeSpec", "RunOptions", "episode_key", "episode_specs", "read_results", "run_benchmark", "run_episode",
@@ -57,14 +58,16 @@ class EpisodeSpec:
     config: AgentConfig | None = None
 
     def resolved(self, options: RunOptions) -> ResolvedConfig:
-        """The configuration the episode runs, with the options' ``--predictor`` on top."""
+        """The configuration the episode runs, with the options' ``--predictor`` and ``--vpr`` on top."""
         base = ResolvedConfig(self.config, self.preset, {}) if self.config is not None else resolve_config(self.preset)
-        return base.with_overrides(predictor_overrides(options.predictor), "--predictor")
+        return (base.with_overrides(predictor_overrides(options.predictor), "--predictor")
+                .with_overrides(vpr_overrides(options.vpr), "--vpr"))
 
 
 @dataclass(frozen=True)
 class RunOptions:
     predictor: str = "default"
+    vpr: str = "default"
     success_radius_m: float = 1.0
     dynamic: bool = False
     lighting_shift: bool = False
@@ -87,6 +90,7 @@ class RunOptions:
         if not self.success_radius_m > 0:
             raise ValueError(f"the success radius must be > 0 m, got {self.success_radius_m}")
         predictor_overrides(self.predictor)  # an unknown predictor fails here, before any episode
+        vpr_overrides(self.vpr)  # and so does an unknown descriptor backend
 
 
 def episode_specs(presets: list[str | None], levels: list[str], episodes: int, seeds: list[int] | None = None,
@@ -114,15 +118,16 @@ def episode_specs(presets: list[str | None], levels: list[str], episodes: int, s
 
 def _option_fields(options: RunOptions) -> dict:
     """What of the run options every record carries (and its resume key reads)."""
-    return {"oracle": options.oracle, "predictor": options.predictor, "dynamic": options.dynamic,
+    return {"oracle": options.oracle, "predictor": options.predictor, "vpr": options.vpr, "dynamic": options.dynamic,
             "lighting_shift": options.lighting_shift, "camera_effects": options.camera_effects,
             "odometry_noise": options.odometry_noise, "scenes": options.scenes}
 
 
 def episode_key(record: dict) -> tuple:
     """What makes two records the same episode (``config_hash`` is None in records written before it was kept;
-    records written before the simulator had odometry ran without it)."""
-    return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"], record["level"],
+    records written before the simulator had odometry ran without it, and before ``--vpr`` with the default)."""
+    return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"],
+            record.get("vpr", "default"), record["level"],
             record["seed"], record["dynamic"], record["lighting_shift"], record.get("camera_effects", False),
             record.get("odometry_noise"), record.get("scenes", "eval"))
 
@@ -151,6 +156,7 @@ def _world(family: str, seed: int, options: RunOptions, backend: DescriptorBacke
         cache = Path(options.cache_dir) if options.cache_dir else None
         _WORLDS[key] = load_world(family, seed, options.robot, backend, cache,
                                   num_people=DYNAMIC_PEOPLE if options.dynamic else 0)
+    _WORLDS[key].use_descriptors(backend)  # configurations with other backends share the world
     return _WORLDS[key]
 
 

@@ -16,6 +16,8 @@ __all__ = ["bench", "demo", "report"]
 DEFAULT_PRESETS = ("placenav", "placenav-falco", "egonav")
 _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a predictor of "
                    "egonav.prediction.PREDICTORS (map-poses, gnm-sim, gnm:PATH, gnm-onnx:PATH, …)")
+_VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a descriptor backend of "
+             "egonav.vpr.DESCRIPTORS (hog, thumbnail, vpr-sim, mixvpr:PATH, …)")
 
 
 @click.command("bench")
@@ -39,6 +41,7 @@ _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME
 @click.option("--scenes", type=click.Choice(["eval", "tuning"]), default="eval", show_default=True,
               help="Episodes in the twelve evaluation scenes, or in the five held-out scenes to tune parameters on.")
 @click.option("--predictor", default="default", show_default=True, help=_PREDICTOR_HELP)
+@click.option("--vpr", default="default", show_default=True, help=_VPR_HELP)
 @click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
 @click.option("--oracle", type=click.Choice(["localization", "waypoint"]), default=None,
               help="Diagnostic only: ground truth in place of the localization (start node, nearest node of Γ, "
@@ -46,7 +49,7 @@ _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME
                    "recorded per episode.")
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
           out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, camera_effects: bool,
-          odometry_noise: str, scenes: str, predictor: str, success_radius: float, oracle: str | None) -> None:
+          odometry_noise: str, scenes: str, predictor: str, vpr: str, success_radius: float, oracle: str | None) -> None:
     """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
     from egonav.bench.report import write_reports
     from egonav.bench.runner import RunOptions, episode_specs, read_results, run_benchmark
@@ -56,7 +59,7 @@ def bench(presets: str | None, config_file: Path | None, levels: str, episodes: 
     chosen = csv_list(presets) if presets is not None else [None] if config_file else list(DEFAULT_PRESETS)
     specs = episode_specs(chosen, csv_list(levels), episodes,
                           [_integer(s, "--seeds") for s in csv_list(seeds)] or None, config_file)
-    options = RunOptions(predictor=predictor, success_radius_m=success_radius, dynamic=dynamic,
+    options = RunOptions(predictor=predictor, vpr=vpr, success_radius_m=success_radius, dynamic=dynamic,
                          lighting_shift=lighting_shift, camera_effects=camera_effects, cache_dir=str(out_dir / "cache"),
                          oracle=oracle, odometry_noise=_odometry_noise(odometry_noise), scenes=scenes)
     require_writable(out_dir)
@@ -103,9 +106,10 @@ def report(run_dir: Path, plots: bool) -> None:
 @path_option("--out", "out_dir", default=Path("demo-output"), show_default=True, file_okay=False)
 @config_options(default_preset=HEADLINE_PRESET)
 @click.option("--predictor", default="gnm-sim", show_default=True, help=_PREDICTOR_HELP)
-def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predictor: str) -> None:
+@click.option("--vpr", default="default", show_default=True, help=_VPR_HELP)
+def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predictor: str, vpr: str) -> None:
     """The main job: build a scene, collect its map, run one medium episode, print SR/SPL and latency, plot."""
     from egonav.bench.demo import run_demo
 
     require_writable(out_dir)
-    run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor, config_file=config_file)
+    run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor, vpr=vpr, config_file=config_file)

@@ -8,7 +8,7 @@ from egonav.params import StageConfig, param
 from egonav.registry import Registry
 from egonav.vpr.base import DescriptorBackend
 
-__all__ = ["DESCRIPTORS", "VprConfig", "make_descriptor"]
+__all__ = ["DESCRIPTORS", "VprConfig", "make_descriptor", "vpr_overrides"]
 
 DESCRIPTORS = Registry("descriptor backend", "factory(config: VprConfig) -> DescriptorBackend")
 """Descriptor backends by name (``vpr.backend``)."""
@@ -36,6 +36,15 @@ class VprConfig(StageConfig):
                             "vpr-sim's shipped weights)", source="user")
     runtime: str = param("auto", doc="what runs vpr-sim: onnxruntime, torch, or auto (onnxruntime when installed)",
                          source="our choice", choices=("auto", "onnxruntime", "torch"))
+
+
+def vpr_overrides(spec: str) -> dict[str, str]:
+    """Config overrides of a ``--vpr`` value: 'default' (none), 'NAME' or 'NAME:CHECKPOINT'."""
+    if spec == "default":
+        return {}
+    name, _, checkpoint = spec.partition(":")
+    DESCRIPTORS.entry(name)
+    return {"vpr.backend": name, "vpr.checkpoint": checkpoint}
 
 
 def make_descriptor(config: VprConfig) -> DescriptorBackend:
