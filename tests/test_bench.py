@@ -102,6 +102,24 @@ def test_report_rows_name_the_odometry_noise_and_the_scene_set():
     assert row_name({"preset": "egonav", "predictor": "default"}) == "egonav"  # records from before odometry
 
 
+def test_report_rows_name_the_predictor_and_the_descriptor_backend():
+    from egonav.bench.report import row_name
+
+    record = {"preset": "egonav", "predictor": "default", "oracle": None, "vpr": "vpr-sim"}
+    assert row_name(record) == "egonav (vpr vpr-sim)"
+    assert row_name({**record, "predictor": "gnm-sim"}) == "egonav (gnm-sim, vpr vpr-sim)"
+    assert row_name({**record, "vpr": "default"}) == "egonav"
+
+
+def test_the_vpr_option_overrides_the_configuration_and_refuses_an_unknown_backend():
+    from egonav.bench.runner import EpisodeSpec, RunOptions
+
+    resolved = EpisodeSpec("egonav+", "short", 0).resolved(RunOptions(vpr="thumbnail"))
+    assert resolved.config.vpr.backend == "thumbnail"
+    with pytest.raises(Exception, match="nope"):
+        RunOptions(vpr="nope")
+
+
 def test_the_localization_table_counts_losses_recoveries_and_match_error(tmp_path):
     records = [{**_record("egonav", "long", False, 0.0, 0), "failure_cause": "localization-lost", "recoveries": 3,
                 "recoveries_succeeded": 2, "match_error_nodes": 4.0},
