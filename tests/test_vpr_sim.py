@@ -191,3 +191,17 @@ def test_cli_evaluates_backends_on_the_same_queries_and_writes_json(tmp_path):
         recall = r["recall_at_1"]
         assert 0 <= recall["exact"] <= recall["pm1"] <= recall["pm2"] <= 1 and r["queries"] > 0
     assert "| hog |" in result.output
+
+
+def test_the_shipped_model_passes_the_descriptor_check_in_both_runtimes():
+    pytest.importorskip("onnxruntime")
+    from egonav.check import check_descriptor
+    from egonav.vpr import VprConfig, make_descriptor
+    from egonav.vpr.vpr_sim import SHIPPED_ONNX, SHIPPED_WEIGHTS, check_vpr_sim_export
+
+    backends = [make_descriptor(VprConfig(backend="vpr-sim", runtime=r)) for r in ("torch", "onnxruntime", "auto")]
+    assert [b.runtime for b in backends] == ["torch", "onnxruntime", "onnxruntime"]
+    for backend in backends[:2]:
+        check_descriptor(backend)
+    assert SHIPPED_WEIGHTS.stat().st_size + SHIPPED_ONNX.stat().st_size <= 10e6
+    assert check_vpr_sim_export(SHIPPED_WEIGHTS, SHIPPED_ONNX) < 1e-4
