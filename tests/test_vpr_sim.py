@@ -205,3 +205,17 @@ def test_the_shipped_model_passes_the_descriptor_check_in_both_runtimes():
         check_descriptor(backend)
     assert SHIPPED_WEIGHTS.stat().st_size + SHIPPED_ONNX.stat().st_size <= 10e6
     assert check_vpr_sim_export(SHIPPED_WEIGHTS, SHIPPED_ONNX) < 1e-4
+
+
+def test_auto_runs_torch_where_no_onnx_export_lies_beside_the_weights(tmp_path):
+    import shutil
+
+    from egonav.checkpoints import CheckpointError
+    from egonav.vpr import VprConfig, make_descriptor
+    from egonav.vpr.vpr_sim import SHIPPED_WEIGHTS
+
+    alone = tmp_path / "mine.safetensors"
+    shutil.copy(SHIPPED_WEIGHTS, alone)
+    assert make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone))).runtime == "torch"
+    with pytest.raises(CheckpointError, match="no ONNX export"):
+        make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone), runtime="onnxruntime"))
