@@ -210,12 +210,11 @@ def test_the_shipped_model_passes_the_descriptor_check_in_both_runtimes():
 def test_auto_runs_torch_where_no_onnx_export_lies_beside_the_weights(tmp_path):
     import shutil
 
-    from egonav.checkpoints import CheckpointError
     from egonav.vpr import VprConfig, make_descriptor
     from egonav.vpr.vpr_sim import SHIPPED_WEIGHTS
 
     alone = tmp_path / "mine.safetensors"
     shutil.copy(SHIPPED_WEIGHTS, alone)
     assert make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone))).runtime == "torch"
-    with pytest.raises(CheckpointError, match="no ONNX export"):
+    with pytest.raises(ValueError, match="no ONNX export"):
         make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone), runtime="onnxruntime"))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import torch
 
-__all__ = ["CheckpointError", "load_state_dict_file", "strict_load"]
+__all__ = ["CheckpointError", "load_safetensors", "load_state_dict_file", "strict_load"]
 
 
 class CheckpointError(ValueError):
@@ -96,6 +96,20 @@ def _load_pickled_model(path: Path) -> dict[str, torch.Tensor]:
         with archive.open(data_name) as f:
             obj = _WeightsOnlyUnpickler(f, storage).load()
     return obj
+
+
+def load_safetensors(path: str | Path, missing: str) -> tuple[dict[str, torch.Tensor], dict[str, str]]:
+    """(tensors, metadata) of a safetensors file; CheckpointError with ``missing`` appended when there is no
+    such file, naming the file when it is unreadable."""
+    from safetensors import safe_open
+
+    if not Path(path).is_file():
+        raise CheckpointError(f"{path}: {missing}")
+    try:
+        with safe_open(str(path), framework="pt") as f:
+            return {k: f.get_tensor(k) for k in f.keys()}, dict(f.metadata() or {})
+    except Exception as err:  # safetensors raises its own SafetensorError (not an OSError) on corrupt files
+        raise CheckpointError(f"{path}: not a readable safetensors file ({err})") from None
 
 
 def load_state_dict_file(path: str | Path, *, model_key: str = "model") -> dict[str, torch.Tensor]:

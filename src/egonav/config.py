@@ -104,7 +104,10 @@ PRESETS: dict[str, dict[str, Any]] = {
     "egonav-no-safe": {"refinement.use_safe": False},
     "egonav-no-coher": {"refinement.use_coher": False},
     "egonav-no-prior": {"refinement.use_prior": False},
-    "egonav+": {"localization.tracker": "odometry", "localization.recovery_mode": "closed-loop"},
+    # ours: odometry in the tracker, closed-loop recovery, and the shipped learned descriptor, which beat HOG
+    # in this preset on the published seeds (docs/benchmark.md: 86.7 % against 81.1 %)
+    "egonav+": {"localization.tracker": "odometry", "localization.recovery_mode": "closed-loop",
+                "vpr.backend": "vpr-sim"},
 }
 """Each preset as overrides of the default (full ``egonav``) configuration; see DESIGN.md section 5."""
 

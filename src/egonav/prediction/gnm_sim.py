@@ -46,22 +46,13 @@ def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
 
 def load_gnm_sim(path: str | Path | None = None, config: PredictionConfig | None = None):
     """(GNM in float32 eval mode, metadata dict) from the shipped weights or ``path``."""
-    from safetensors import safe_open
-
-    from egonav.checkpoints import CheckpointError, strict_load
+    from egonav.checkpoints import CheckpointError, load_safetensors, strict_load
     from egonav.prediction.gnm import GNM
 
     path = Path(path) if path is not None else SHIPPED_WEIGHTS
-    if not path.is_file():
-        raise CheckpointError(f"{path}: the simulator-trained GNM weights are missing (reinstall egonav, or "
-                              "retrain them as docs/prediction.md describes)")
+    state, meta = load_safetensors(path, "the simulator-trained GNM weights are missing (reinstall egonav, or "
+                                         "retrain them as docs/prediction.md describes)")
     config = config or PredictionConfig()
-    try:
-        with safe_open(str(path), framework="pt") as f:
-            meta = dict(f.metadata() or {})
-            state = {k: f.get_tensor(k) for k in f.keys()}
-    except Exception as err:  # safetensors raises its own SafetensorError (not an OSError) on corrupt files
-        raise CheckpointError(f"{path}: not a readable safetensors file ({err})") from None
     if "metric_waypoint_spacing" not in meta:
         raise CheckpointError(f"{path}: no metric_waypoint_spacing in the metadata; not a gnm-sim weights file")
     model = GNM(config.context_size, 5, True, 1024, 1024)

@@ -126,20 +126,11 @@ def write_vpr_sim(model, out: str | Path, info: dict) -> Path:
 def load_vpr_sim(path: str | Path | None = None):
     """(network in eval mode, metadata dict) from the shipped weights or ``path`` (CheckpointError when it
     is missing, unreadable or not a vpr-sim file)."""
-    from safetensors import safe_open
-
-    from egonav.checkpoints import CheckpointError, strict_load
+    from egonav.checkpoints import CheckpointError, load_safetensors, strict_load
 
     path = Path(path) if path else SHIPPED_WEIGHTS
-    if not path.is_file():
-        raise CheckpointError(f"{path}: the vpr-sim weights are missing (reinstall egonav, or retrain them as "
-                              "docs/localization.md describes)")
-    try:
-        with safe_open(str(path), framework="pt") as f:
-            meta = dict(f.metadata() or {})
-            state = {k: f.get_tensor(k) for k in f.keys()}
-    except Exception as err:  # safetensors raises its own SafetensorError (not an OSError) on corrupt files
-        raise CheckpointError(f"{path}: not a readable safetensors file ({err})") from None
+    state, meta = load_safetensors(path, "the vpr-sim weights are missing (reinstall egonav, or retrain them as "
+                                         "docs/localization.md describes)")
     if meta.get("model") != "vpr-sim":
         raise CheckpointError(f"{path}: not a vpr-sim weights file (metadata model={meta.get('model')!r})")
     model = build_vpr_sim_net()
@@ -216,30 +207,33 @@ class VprSimBackend:
         return normalise_rows(self._run(preprocess(images)))
 
 
-def _onnxruntime_available() -> bool:
-    try:
-        import onnxruntime  # noqa: F401
-    except ImportError:
-        return False
-    return True
+def _importable(module: str) -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec(module) is not None
 
 
 def vpr_sim_backend(config: VprConfig) -> VprSimBackend:
     """Registry factory of ``vpr-sim``: the shipped network (or ``config.checkpoint``, a safetensors file, or
     its ``.onnx`` export) on the runtime ``config.runtime`` picks (``auto``: onnxruntime when installed)."""
-    from egonav.checkpoints import CheckpointError
+    from egonav.registry import BackendUnavailableError
 
     path = Path(config.checkpoint) if config.checkpoint else None
     onnx_path = path if path is not None and path.suffix == ".onnx" else (
         SHIPPED_ONNX if path is None else path.with_suffix(".onnx"))
     runtime = config.runtime
     if runtime == "auto":
-        runtime = "onnxruntime" if _onnxruntime_available() and onnx_path.is_file() else "torch"
+        runtime = "onnxruntime" if _importable("onnxruntime") and onnx_path.is_file() else "torch"
+    needed = {"onnxruntime": ("onnxruntime", "onnx"), "torch": ("torch", "torch")}[runtime]
+    if not _importable(needed[0]):
+        raise BackendUnavailableError(f"the descriptor backend 'vpr-sim' (vpr.runtime {config.runtime!r}) needs "
+                                      f"{needed[0]}, which is not installed: pip install 'egonav[{needed[1]}]' "
+                                      "(vpr-sim runs on onnxruntime or on torch)")
     if runtime == "onnxruntime":
         if not onnx_path.is_file():
-            raise CheckpointError(f"{onnx_path}: no ONNX export of the vpr-sim weights (write one with "
-                                  "`egonav export vpr-sim`)")
+            raise ValueError(f"{onnx_path}: no ONNX export of the vpr-sim weights (write one with "
+                             "`egonav export vpr-sim`)")
         return VprSimBackend.onnx(onnx_path)
     if path is not None and path.suffix == ".onnx":
-        raise CheckpointError(f"{path}: an ONNX file runs only with vpr.runtime onnxruntime or auto")
+        raise ValueError(f"{path}: an ONNX file runs only with vpr.runtime onnxruntime or auto")
     return VprSimBackend.torch(load_vpr_sim(path)[0])
