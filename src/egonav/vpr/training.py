@@ -96,7 +96,7 @@ def load_views(data_dir: str | Path, log: Callable[[str], None] = print) -> Plac
             rows = list(csv.DictReader(f))
         for row in rows:
             path = folder / f"{int(row['place']):04d}" / f"{row['image']}.jpg"
-            with Image.open(path) as im:
+            with Image.open(path) as im:  # box average as at deployment (its 2×2 reduce rounds within 1 level)
                 images.append(np.asarray(im.convert("RGB").resize(INPUT_SIZE, Image.BOX)))
             columns["scene"].append(s)
             columns["place"].append(place_offset + int(row["place"]))

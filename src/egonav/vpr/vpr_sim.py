@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from egonav.vpr import VprConfig
 
 __all__ = ["INPUT_SIZE", "SHIPPED_ONNX", "SHIPPED_WEIGHTS", "VprSimBackend", "build_vpr_sim_net",
-           "check_vpr_sim_export", "export_vpr_sim_checkpoint", "export_vpr_sim_onnx", "load_vpr_sim", "preprocess", "preprocess_tensor", "vpr_sim_backend", "write_vpr_sim"]
+           "check_vpr_sim_export", "export_vpr_sim_checkpoint", "export_vpr_sim_onnx", "load_vpr_sim", "preprocess", "preprocess_tensor", "reduce_to_input", "vpr_sim_backend", "write_vpr_sim"]
 
 INPUT_SIZE = (160, 120)  # width, height (px)
 STAGE_CHANNELS = (16, 32, 64, 128)
@@ -50,18 +50,19 @@ def feature_map_size() -> tuple[int, int]:
     return h, w
 
 
+def reduce_to_input(img: np.ndarray) -> np.ndarray:
+    """An H×W×3 uint8 image box-averaged to the network's 160×120 (uint8)."""
+    width, height = INPUT_SIZE
+    factor = img.shape[0] / height
+    image = Image.fromarray(img)
+    if img.shape[1] / width == factor and factor.is_integer():  # 320×240: PIL's fast 2×2 box reduction
+        return np.asarray(image.reduce(int(factor)))
+    return np.asarray(image.resize(INPUT_SIZE, Image.BOX))
+
+
 def preprocess(images: Sequence[np.ndarray]) -> np.ndarray:
     """RGB uint8 images of any one size → (N, 3, 120, 160) float32, ImageNet-normalised."""
-    width, height = INPUT_SIZE
-    arrays = []
-    for img in check_images(images):
-        factor = img.shape[0] / height
-        image = Image.fromarray(img)
-        if img.shape[1] / width == factor and factor.is_integer():  # 320×240: PIL's fast 2×2 box reduction
-            arrays.append(np.asarray(image.reduce(int(factor))))
-        else:
-            arrays.append(np.asarray(image.resize(INPUT_SIZE, Image.BOX)))
-    x = np.stack(arrays).astype(np.float32) * _SCALE - _OFFSET
+    x = np.stack([reduce_to_input(img) for img in check_images(images)]).astype(np.float32) * _SCALE - _OFFSET
     return np.ascontiguousarray(x.transpose(0, 3, 1, 2))
 
 
