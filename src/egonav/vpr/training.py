@@ -46,6 +46,9 @@ __all__ = ["PlaceViews", "VprTrainConfig", "load_views", "multi_similarity_loss"
 
 @dataclass(frozen=True)
 class VprTrainConfig:
+    """Training settings: batch shape (scenes × places, all images of each place), AdamW, the pair rules
+    (metres, degrees) and the loss and miner constants (see the module doc)."""
+
     epochs: int = 10
     scenes_per_batch: int = 4
     places_per_scene: int = 8
