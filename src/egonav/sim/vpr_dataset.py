@@ -101,10 +101,12 @@ def sample_views(tour: np.ndarray, free: FreeSpace, rng: np.random.Generator,
 
 def _mixed_lighting(mix: float, rng: np.random.Generator) -> Lighting:
     """A lighting ``mix`` of the way from the default to the shifted one, intensities jittered ±15 %."""
-    a, b = Lighting(), Lighting.shifted()
-    blend = {f.name: tuple(np.asarray(getattr(a, f.name)) * (1 - mix) + np.asarray(getattr(b, f.name)) * mix)
-             if isinstance(getattr(a, f.name), tuple) else getattr(a, f.name) * (1 - mix) + getattr(b, f.name) * mix
-             for f in dataclasses.fields(Lighting)}
+    def between(a, b):
+        mixed = np.asarray(a) * (1 - mix) + np.asarray(b) * mix
+        return tuple(mixed.tolist()) if isinstance(a, tuple) else float(mixed)
+
+    default, shifted = Lighting(), Lighting.shifted()
+    blend = {f.name: between(getattr(default, f.name), getattr(shifted, f.name)) for f in dataclasses.fields(Lighting)}
     for key in ("intensity", "ambient", "lamp_intensity"):
         blend[key] *= rng.uniform(0.85, 1.15)
     return Lighting(**blend)

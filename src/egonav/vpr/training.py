@@ -148,15 +148,21 @@ def multi_similarity_loss(descriptors: torch.Tensor, positive: torch.Tensor, neg
     return loss[anchors].mean() if anchors.any() else sim.sum() * 0.0
 
 
+def _steps_per_epoch(views: PlaceViews, config: VprTrainConfig) -> int:
+    """Batches per epoch: about every place once."""
+    return max(1, len(np.unique(views.place)) // (config.scenes_per_batch * config.places_per_scene))
+
+
 def _batches(views: PlaceViews, config: VprTrainConfig, epoch: int) -> list[np.ndarray]:
-    """The image indices of every batch of ``epoch`` (about every place once), seeded by (seed, epoch)."""
+    """The image indices of every batch of ``epoch``, seeded by (seed, epoch)."""
     rng = np.random.default_rng([config.seed, epoch])
     places_of = [np.unique(views.place[views.scene == s]) for s in range(len(views.scene_names))]
-    images_of = {int(p): np.flatnonzero(views.place == p) for p in np.unique(views.place)}
-    per_batch = config.scenes_per_batch * config.places_per_scene
+    order = np.argsort(views.place, kind="stable")  # each place's images, in index order, in one pass
+    places, starts = np.unique(views.place[order], return_index=True)
+    images_of = dict(zip(places.tolist(), np.split(order, starts[1:])))
     weights = np.array([len(p) for p in places_of], dtype=float)
     batches = []
-    for _ in range(max(1, len(images_of) // per_batch)):
+    for _ in range(_steps_per_epoch(views, config)):
         scenes = rng.choice(len(places_of), size=min(config.scenes_per_batch, len(places_of)), replace=False,
                             p=weights / weights.sum())
         chosen = [rng.choice(places_of[s], size=min(config.places_per_scene, len(places_of[s])), replace=False)
@@ -196,7 +202,7 @@ def train_vpr(data_dir: str | Path, out_file: str | Path, config: VprTrainConfig
         optimiser.load_state_dict(state["optimiser"])
         start = int(state["epoch"]) + 1
         log(f"resuming {out_file} after epoch {start}")
-    steps_per_epoch = len(_batches(views, config, 0))
+    steps_per_epoch = _steps_per_epoch(views, config)
     total = steps_per_epoch * config.epochs
     images = torch.from_numpy(views.images)
     labels = [torch.from_numpy(a) for a in (views.scene, views.xy.astype(np.float32), views.yaw.astype(np.float32),

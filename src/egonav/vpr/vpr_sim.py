@@ -1,9 +1,10 @@
 """``vpr-sim``: a small convolutional backbone with the MixVPR aggregator, trained on egonav's simulator.
 
 The network (``VprSimNet``) reads the RGB image resized (area averaging) to 160×120, ImageNet-normalised;
-a strided 3×3 convolution to 16 channels and three strided residual stages (32, 64, 128 channels) bring it to a 128 × 8 × 10 feature map, and the
-MixVPR aggregator of :mod:`egonav.vpr.mixvpr` (four feature mixers over the 80 positions, channel
-projection to 64, row projection to 4) makes a unit-L2 descriptor of 256 values. The shipped weights
+a strided 3×3 convolution to 16 channels and three strided residual stages (32, 64, 128 channels) bring
+it to a 128 × 8 × 10 feature map, and the MixVPR aggregator of :mod:`egonav.vpr.mixvpr` (four feature
+mixers over the 80 positions, channel projection to 64, row projection to 4) makes a unit-L2 descriptor
+of 256 values. The shipped weights
 (``egonav/vpr/weights/vpr_sim.safetensors``, float32, training facts in the metadata) and their ONNX
 export (``vpr_sim.onnx`` beside them) are made by ``egonav train vpr`` and ``egonav export vpr-sim``
 (docs/localization.md gives the commands). The backend runs the ONNX file with onnxruntime when that is
@@ -29,7 +30,8 @@ if TYPE_CHECKING:
     from egonav.vpr import VprConfig
 
 __all__ = ["INPUT_SIZE", "SHIPPED_ONNX", "SHIPPED_WEIGHTS", "VprSimBackend", "build_vpr_sim_net",
-           "check_vpr_sim_export", "export_vpr_sim_checkpoint", "export_vpr_sim_onnx", "load_vpr_sim", "preprocess", "preprocess_tensor", "reduce_to_input", "vpr_sim_backend", "write_vpr_sim"]
+           "check_vpr_sim_export", "export_vpr_sim_checkpoint", "export_vpr_sim_onnx", "load_vpr_sim", "preprocess",
+           "preprocess_tensor", "reduce_to_input", "vpr_sim_backend", "write_vpr_sim"]
 
 INPUT_SIZE = (160, 120)  # width, height (px)
 STAGE_CHANNELS = (16, 32, 64, 128)
