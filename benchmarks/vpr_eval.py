@@ -81,7 +81,7 @@ def timings(backends: list[str], robot: RobotConfig) -> None:
         backend = make_descriptor(VprConfig(backend="vpr-sim", runtime="torch"))
         print(f"| vpr-sim (torch, 1 thread) | {time_ms(lambda: backend.describe([image]), 50)[0]:.2f} ms | as above | as above |")
     torch.set_num_threads(2)
-    backend = MixVprBackend(MixVPR())  # untrained weights: the same arithmetic as the released model
+    backend = MixVprBackend.torch(MixVPR())  # untrained weights: the same arithmetic as the released model
     t_desc = time_ms(lambda: backend.describe([image]), 10)[0]
     print(f"| mixvpr-4096 (torch, 2 threads) | {t_desc:.1f} ms | as above | as above (D = 4096: larger product) |")
 

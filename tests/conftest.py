@@ -10,6 +10,14 @@ LOOP = [(0.0, 0.0), (4.0, 0.0), (4.0, 2.0), (0.0, 2.0), (0.0, 0.0)]
 CROSSING = [(2.0, 0.0), (2.0, 2.0)]
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _export_cache(tmp_path_factory):
+    """ONNX exports of the session's tests go to a folder of their own, not the user's cache."""
+    import os
+
+    os.environ["EGONAV_CACHE_DIR"] = str(tmp_path_factory.mktemp("egonav-cache"))
+
+
 @pytest.fixture
 def loop_recording(tmp_path):
     """(images_dir, poses_csv, depth_dir) of the loop + crossing recording, frames every 5 cm."""

@@ -83,7 +83,7 @@ def test_torch_segmenter_matches_the_model_on_encoded_inputs(checkpoint):
 
     from egonav.perception.dformerv2 import load_dformerv2
 
-    seg = DFormerV2Segmenter.from_file(checkpoint, (96, 128))
+    seg = DFormerV2Segmenter.from_file(checkpoint, (96, 128), runtime="torch")
     rgb, depth = _frame()
     result = seg.segment(rgb, depth)
     model = load_dformerv2(checkpoint)
@@ -149,3 +149,13 @@ def test_the_agent_configuration_selects_dformerv2(checkpoint):
     assert seg.traversable_classes.tolist() == [1, 19]
     with pytest.raises(ValueError, match="perception.checkpoint.*needs a checkpoint"):
         make_segmenter(PerceptionConfig(segmenter="dformerv2"), PinholeCamera.from_fov(128, 96, 90.0), CameraMount())
+
+
+def test_a_checkpoint_on_onnxruntime_segments_as_on_torch(checkpoint):
+    pytest.importorskip("onnxruntime")
+    rgb, depth = _frame(4)
+    on_torch = DFormerV2Segmenter.from_file(checkpoint, (96, 128), runtime="torch")
+    on_ort = DFormerV2Segmenter.from_file(checkpoint, (96, 128), runtime="onnxruntime")
+    a, b = on_torch.segment(rgb, depth), on_ort.segment(rgb, depth)
+    assert np.abs(a.confidence - b.confidence).max() < 1e-3
+    assert (a.classes == b.classes).mean() > 0.99

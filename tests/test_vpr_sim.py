@@ -207,14 +207,21 @@ def test_the_shipped_model_passes_the_descriptor_check_in_both_runtimes():
     assert check_vpr_sim_export(SHIPPED_WEIGHTS, SHIPPED_ONNX) < 1e-4
 
 
-def test_auto_runs_torch_where_no_onnx_export_lies_beside_the_weights(tmp_path):
+def test_weights_without_an_onnx_file_beside_them_run_on_a_cached_export(tmp_path, monkeypatch):
+    pytest.importorskip("onnxruntime")
     import shutil
 
+    monkeypatch.setenv("EGONAV_CACHE_DIR", str(tmp_path / "cache"))
+    from egonav.runtime import export_cache_dir
     from egonav.vpr import VprConfig, make_descriptor
     from egonav.vpr.vpr_sim import SHIPPED_WEIGHTS
 
     alone = tmp_path / "mine.safetensors"
     shutil.copy(SHIPPED_WEIGHTS, alone)
-    assert make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone))).runtime == "torch"
-    with pytest.raises(ValueError, match="no ONNX export"):
-        make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone), runtime="onnxruntime"))
+    images = list(np.random.default_rng(3).integers(0, 256, (2, 240, 320, 3), dtype=np.uint8))
+    on_ort = make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone)))
+    on_torch = make_descriptor(VprConfig(backend="vpr-sim", checkpoint=str(alone), runtime="torch"))
+    assert (on_ort.runtime, on_torch.runtime) == ("onnxruntime", "torch")
+    assert not alone.with_suffix(".onnx").exists()
+    assert len(list(export_cache_dir().glob("vpr-sim-*.onnx"))) == 1
+    assert np.abs(on_ort.describe(images) - on_torch.describe(images)).max() < 1e-4

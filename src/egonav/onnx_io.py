@@ -31,14 +31,19 @@ def export_onnx(module, inputs: tuple, path: str | Path, input_names: list[str],
     return path
 
 
-def ort_session(path: str | Path, threads: int = 2, providers: list[str] | None = None):
-    """An onnxruntime session with ``threads`` intra-op threads (``providers`` default to the CPU)."""
+def ort_session(path: str | Path, threads: int | None = None, providers: list[str] | None = None):
+    """An onnxruntime session with ``threads`` intra-op threads (None: the process's
+    :func:`egonav.runtime.inference_threads`, else onnxruntime's default); ``providers`` default to the CPU."""
     import onnxruntime as ort
+
+    from egonav.runtime import inference_threads
 
     if not Path(path).is_file():
         raise ValueError(f"{path}: ONNX model file does not exist")
     options = ort.SessionOptions()
-    options.intra_op_num_threads = threads
+    threads = threads if threads is not None else inference_threads()
+    if threads is not None:
+        options.intra_op_num_threads = threads
     options.inter_op_num_threads = 1
     try:
         return ort.InferenceSession(str(path), options, providers=providers or ["CPUExecutionProvider"])

@@ -8,6 +8,7 @@ from egonav.geometry import CameraMount, PinholeCamera
 from egonav.params import ConfigError, StageConfig, param
 from egonav.perception.base import Segmenter
 from egonav.registry import Registry
+from egonav.runtime import runtime_param
 
 __all__ = ["SEGMENTERS", "PerceptionConfig", "make_segmenter", "traversable_class_ids"]
 
@@ -20,7 +21,7 @@ SEGMENTERS.register("ground-plane", "egonav.perception.ground_plane:ground_plane
 SEGMENTERS.register("sim-labels", "egonav.perception.sim_labels:sim_label_segmenter",
                     doc="the simulator's semantic labels (a perfect segmenter, for ablations)")
 SEGMENTERS.register("dformerv2", "egonav.perception.dformerv2_segmenter:dformerv2_segmenter",
-                    doc="DFormerv2 (official .pth in torch, or its ONNX export)", needs_checkpoint=True)
+                    doc="DFormerv2 (official .pth, or its ONNX export)", needs_checkpoint=True)
 SEGMENTERS.register("onnx", "egonav.perception.onnx_segmenter:onnx_segmenter",
                     doc="a user's ONNX segmentation model (inputs rgb and/or depth)", needs_checkpoint=True)
 
@@ -38,10 +39,11 @@ class PerceptionConfig(StageConfig):
                             "or an `egonav export dformerv2` .onnx)", source="user")
     traversable_classes: str = param("1,19", doc="comma-separated class ids (0-based output channels) that are "
                                      "traversable, for learned segmenters", source="reference sheet 2.3: floor, floor mat")
-    learned_input_height: int = param(240, doc="input height of a learned segmenter run in torch (ONNX exports "
-                                      "have their own)", unit="px", source="our choice (the "
+    runtime: str = runtime_param("dformerv2 from a .pth checkpoint")
+    learned_input_height: int = param(240, doc="input height of a learned segmenter run from a checkpoint (ONNX "
+                                      "files have their own)", unit="px", source="our choice (the "
                                       "camera's 320×240; the official NYU size is 480×640)", lo=32, hi=4096)
-    learned_input_width: int = param(320, doc="input width of a learned segmenter run in torch",
+    learned_input_width: int = param(320, doc="input width of a learned segmenter run from a checkpoint",
                                      unit="px", source="our choice", lo=32, hi=4096)
     grid_resolution_m: float = param(0.05, doc="cell size of the bird's-eye grid", unit="m",
                                      source="our choice", lo=0.005, hi=1.0)

@@ -86,18 +86,31 @@ class DFormerV2Segmenter:
 
     @classmethod
     def from_file(cls, path: str | Path, input_size_hw: tuple[int, int] = (240, 320),
-                  traversable_classes: Sequence[int] = TRAVERSABLE_CLASSES, *, threads: int = 2,
-                  device: str = "cpu") -> DFormerV2Segmenter:
-        """From an official checkpoint (torch, any ``input_size_hw``) or an ``.onnx`` export (its own size)."""
+                  traversable_classes: Sequence[int] = TRAVERSABLE_CLASSES, *, runtime: str = "auto",
+                  threads: int | None = None, device: str = "cpu") -> DFormerV2Segmenter:
+        """From an official checkpoint (run on ``runtime``: torch at any ``input_size_hw``, or onnxruntime on an
+        export at that size cached by the checkpoint's hash) or an ``.onnx`` export (its own size)."""
+        from egonav.runtime import apply_torch_threads, cached_export, choose_runtime
+
         path = Path(path)
         if path.suffix == ".onnx":
             run, dataset, size = onnx_logits_runner(path, threads)
+            return cls(run, dataset, size, traversable_classes)
+        if choose_runtime(runtime, "dformerv2") == "onnxruntime":
+            from egonav.perception.dformerv2 import export_dformerv2_onnx, load_dformerv2
+
+            height, width = input_size_hw
+            export = cached_export(path, f"dformerv2-{height}x{width}",
+                                   lambda out: export_dformerv2_onnx(load_dformerv2(path), out, height, width))
+            run, dataset, size = onnx_logits_runner(export, threads)
             return cls(run, dataset, size, traversable_classes)
         import torch
 
         from egonav.perception.dformerv2 import load_dformerv2
 
-        torch.set_num_threads(threads)
+        apply_torch_threads()
+        if threads is not None:
+            torch.set_num_threads(threads)
         model = load_dformerv2(path).to(device)
 
         def run(rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -124,7 +137,7 @@ class DFormerV2Segmenter:
         return segmentation_from_logits(logits, depth.shape, self.traversable_classes, self.threshold)
 
 
-def onnx_logits_runner(path: str | Path, threads: int = 2) -> tuple[LogitsRunner, str, tuple[int, int]]:
+def onnx_logits_runner(path: str | Path, threads: int | None = None) -> tuple[LogitsRunner, str, tuple[int, int]]:
     """(runner, label set, input size) of a DFormerv2 ONNX export (its metadata names them)."""
     from egonav.onnx_io import ort_session
 
@@ -142,12 +155,12 @@ def onnx_logits_runner(path: str | Path, threads: int = 2) -> tuple[LogitsRunner
 
 
 def dformerv2_segmenter(config: PerceptionConfig, camera=None, mount=None) -> DFormerV2Segmenter:
-    """Registry factory of ``dformerv2``: ``config.checkpoint`` (.pth in torch at the configured input size,
-    or an ``egonav export dformerv2`` .onnx), traversable classes from the configuration."""
+    """Registry factory of ``dformerv2``: ``config.checkpoint`` (.pth at the configured input size on
+    ``config.runtime``, or an ``egonav export dformerv2`` .onnx), traversable classes from the configuration."""
     from egonav.perception import traversable_class_ids
 
     return DFormerV2Segmenter.from_file(config.checkpoint, (config.learned_input_height, config.learned_input_width),
-                                        traversable_class_ids(config))
+                                        traversable_class_ids(config), runtime=config.runtime)
 
 
 def check_dformerv2_export(model, path: str | Path, height: int, width: int, seed: int = 0) -> tuple[float, float]:

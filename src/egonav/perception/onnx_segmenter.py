@@ -26,7 +26,7 @@ __all__ = ["OnnxSegmenter", "onnx_segmenter"]
 class OnnxSegmenter:
     name = "onnx"
 
-    def __init__(self, path: str | Path, traversable_classes: Sequence[int], threads: int = 2) -> None:
+    def __init__(self, path: str | Path, traversable_classes: Sequence[int], threads: int | None = None) -> None:
         self.session = ort_session(path, threads)
         self.inputs = [i.name for i in self.session.get_inputs()]
         if not self.inputs or not set(self.inputs) <= {"rgb", "depth"}:

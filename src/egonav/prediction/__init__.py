@@ -8,6 +8,7 @@ from egonav.geometry import PinholeCamera
 from egonav.params import StageConfig, param
 from egonav.prediction.base import WaypointPredictor
 from egonav.registry import Registry
+from egonav.runtime import runtime_param
 
 __all__ = ["PREDICTORS", "PredictionConfig", "make_predictor", "predictor_overrides"]
 
@@ -18,8 +19,8 @@ PREDICTORS = Registry("waypoint predictor", "factory(config: PredictionConfig, c
 PREDICTORS.register("map-poses", "egonav.prediction.map_poses:map_pose_predictor",
                     doc="weight-free: the subgoal node's pose in the matched node's frame, visual compass")
 PREDICTORS.register("gnm-sim", "egonav.prediction.gnm_sim:gnm_sim_predictor",
-                    doc="the shipped simulator-trained GNM (torch; checkpoint: another gnm-sim file, optional)")
-PREDICTORS.register("gnm", "egonav.prediction.gnm:gnm_predictor", doc="GNM from an official or own .pth (torch)",
+                    doc="the shipped simulator-trained GNM (checkpoint: another gnm-sim file, optional)")
+PREDICTORS.register("gnm", "egonav.prediction.gnm:gnm_predictor", doc="GNM from an official or own .pth",
                     needs_checkpoint=True)
 PREDICTORS.register("gnm-onnx", "egonav.prediction.onnx_gnm:onnx_predictor", doc="GNM exported to ONNX "
                     "(onnxruntime)", needs_checkpoint=True)
@@ -35,6 +36,7 @@ class PredictionConfig(StageConfig):
         source="DESIGN.md section 4", choices=PREDICTORS.names,
     )
     checkpoint: str = param("", doc="checkpoint file for learned predictors", source="user")
+    runtime: str = runtime_param("the learned predictors (gnm, gnm-sim)")
     context_size: int = param(5, doc="past frames given to the model besides the current one",
                               source="GNM gnm.yaml context_size", lo=0, hi=32)
     context_spacing_s: float = param(0.25, doc="time between context frames (the model's training rate, 4 Hz)",

@@ -160,6 +160,10 @@ Runner = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
 
 def torch_runner(model: GNM, device: str = "cpu") -> Runner:
+    """A GNM runner on torch (the process's inference threads, :mod:`egonav.runtime`)."""
+    from egonav.runtime import apply_torch_threads
+
+    apply_torch_threads()
     model = model.eval().to(device)
 
     @torch.no_grad()
@@ -224,5 +228,14 @@ class GnmPredictor:
 
 
 def gnm_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
-    """Registry factory of ``gnm``: the checkpoint ``config.checkpoint`` on the CPU (``camera`` is unused)."""
+    """Registry factory of ``gnm``: the checkpoint ``config.checkpoint`` on ``config.runtime`` (onnxruntime: an
+    export cached by the checkpoint's hash; torch: on the CPU). ``camera`` is unused."""
+    from egonav.runtime import choose_runtime
+
+    if choose_runtime(config.runtime, "gnm") == "onnxruntime":
+        from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
+
+        path = cached_gnm_export(config.checkpoint, f"gnm-context{config.context_size}",
+                                 lambda: (load_gnm(config.checkpoint, config), None))
+        return onnx_predictor(config, name=f"gnm:{Path(config.checkpoint).name}", path=path)
     return GnmPredictor.from_checkpoint(config.checkpoint, config)

@@ -63,12 +63,23 @@ def load_gnm_sim(path: str | Path | None = None, config: PredictionConfig | None
 
 def gnm_sim_predictor(config: PredictionConfig | None = None, camera=None):
     """A GnmPredictor on the simulator-trained weights (``config.checkpoint``, or the shipped ones when it is
-    empty), metres per unit = the training data's spacing. ``camera`` is unused (the registry's signature)."""
+    empty), metres per unit = the training data's spacing, run on ``config.runtime`` (onnxruntime: an
+    export cached by the weights' hash). ``camera`` is unused (the registry's signature)."""
     from egonav.prediction.gnm import GnmPredictor, torch_runner
+    from egonav.runtime import choose_runtime
 
-    model, meta = load_gnm_sim((config.checkpoint or None) if config is not None else None, config)
-    config = dataclasses.replace(config or PredictionConfig(),
-                                 metres_per_unit=float(meta["metric_waypoint_spacing"]))
+    config = config or PredictionConfig()
+    weights = Path(config.checkpoint) if config.checkpoint else SHIPPED_WEIGHTS
+    if choose_runtime(config.runtime, "gnm-sim") == "onnxruntime":
+        from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
+
+        def load():
+            model, meta = load_gnm_sim(weights, config)
+            return model, float(meta["metric_waypoint_spacing"])
+
+        return onnx_predictor(config, name="gnm-sim", path=cached_gnm_export(weights, "gnm-sim", load))
+    model, meta = load_gnm_sim(weights, config)
+    config = dataclasses.replace(config, metres_per_unit=float(meta["metric_waypoint_spacing"]))
     return GnmPredictor(torch_runner(model), config, name="gnm-sim")
 
 

@@ -8,6 +8,7 @@ gnm-sim weights carry their training data's waypoint spacing); the predictor the
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from egonav.onnx_io import export_onnx, ort_session
 from egonav.prediction import PredictionConfig
 from egonav.prediction.gnm import GNM, IMAGE_SIZE, GnmPredictor, Runner
 
-__all__ = ["check_gnm_export", "export_gnm_onnx", "onnx_predictor", "onnx_runner"]
+__all__ = ["cached_gnm_export", "check_gnm_export", "export_gnm_onnx", "onnx_predictor", "onnx_runner"]
 
 
 METRES_PER_UNIT_KEY = "metres_per_unit"
@@ -33,11 +34,11 @@ def export_gnm_onnx(model: GNM, path: str | Path, opset: int = 17, metres_per_un
     batch = {0: "batch"}
     return export_onnx(model, (obs, goal), path, ["obs", "goal"], ["distance", "actions"], opset=opset,
                        dynamic_axes={"obs": batch, "goal": batch, "distance": batch, "actions": batch},
-                       metadata=None if metres_per_unit is None else {METRES_PER_UNIT_KEY: f"{metres_per_unit:.6g}"})
+                       metadata=None if metres_per_unit is None else {METRES_PER_UNIT_KEY: repr(float(metres_per_unit))})
 
 
-def onnx_runner(path: str | Path, threads: int = 2, providers: list[str] | None = None) -> Runner:
-    """A GNM runner on onnxruntime (``providers`` default to the CPU)."""
+def onnx_runner(path: str | Path, threads: int | None = None, providers: list[str] | None = None) -> Runner:
+    """A GNM runner on onnxruntime (threads: the process's choice when None; ``providers`` default to the CPU)."""
     return _runner(ort_session(path, threads, providers))
 
 
@@ -50,15 +51,28 @@ def _runner(session) -> Runner:
     return run
 
 
-def onnx_predictor(config: PredictionConfig, camera=None, threads: int = 2) -> GnmPredictor:
-    """A GnmPredictor on the ONNX export ``config.checkpoint``; its recorded metres per unit, if any, win
-    over the configuration's (``camera`` is unused: the registry's signature)."""
-    path = config.checkpoint
+def onnx_predictor(config: PredictionConfig, camera=None, threads: int | None = None, name: str | None = None,
+                   path: str | Path | None = None) -> GnmPredictor:
+    """A GnmPredictor on the ONNX file ``path`` (default ``config.checkpoint``); its recorded metres per unit,
+    if any, win over the configuration's (``camera`` is unused: the registry's signature)."""
+    path = path or config.checkpoint
     session = ort_session(path, threads)
     recorded = session.get_modelmeta().custom_metadata_map.get(METRES_PER_UNIT_KEY)
     if recorded is not None:
         config = dataclasses.replace(config, metres_per_unit=float(recorded))
-    return GnmPredictor(_runner(session), config, name=f"gnm-onnx:{Path(path).name}")
+    return GnmPredictor(_runner(session), config, name=name or f"gnm-onnx:{Path(path).name}")
+
+
+def cached_gnm_export(weights: str | Path, kind: str, load: Callable[[], tuple[GNM, float | None]]) -> Path:
+    """The cached ONNX export of the GNM weights file ``weights`` (``load()`` gives the torch model and its
+    metres per unit, called only when the cache lacks the export)."""
+    from egonav.runtime import cached_export
+
+    def export(path: Path) -> None:
+        model, metres_per_unit = load()
+        export_gnm_onnx(model, path, metres_per_unit=metres_per_unit)
+
+    return cached_export(weights, kind, export)
 
 
 def check_gnm_export(model: GNM, path: str | Path, seed: int = 0) -> float:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from egonav.params import StageConfig, param
 from egonav.registry import Registry
+from egonav.runtime import runtime_param
 from egonav.vpr.base import DescriptorBackend
 
 __all__ = ["DESCRIPTORS", "VprConfig", "make_descriptor", "vpr_overrides"]
@@ -19,7 +20,7 @@ DESCRIPTORS.register("hog", "egonav.vpr.classical:hog_backend",
                      doc="weight-free default: HOG of the 80×60 grey image")
 DESCRIPTORS.register("vpr-sim", "egonav.vpr.vpr_sim:vpr_sim_backend",
                      doc="learned, shipped: small CNN + MixVPR aggregator trained on the simulator (256-d)")
-DESCRIPTORS.register("mixvpr", "egonav.vpr.mixvpr:mixvpr_backend", doc="MixVPR (ResNet-50; torch)",
+DESCRIPTORS.register("mixvpr", "egonav.vpr.mixvpr:mixvpr_backend", doc="MixVPR (ResNet-50)",
                      needs_checkpoint=True)
 
 
@@ -34,8 +35,7 @@ class VprConfig(StageConfig):
     )
     checkpoint: str = param("", doc="checkpoint file of a learned backend ('' for weight-free backends and for "
                             "vpr-sim's shipped weights)", source="user")
-    runtime: str = param("auto", doc="what runs vpr-sim: onnxruntime, torch, or auto (onnxruntime when installed)",
-                         source="our choice", choices=("auto", "onnxruntime", "torch"))
+    runtime: str = runtime_param("the learned backends (vpr-sim, mixvpr)")
 
 
 def vpr_overrides(spec: str) -> dict[str, str]:

@@ -138,31 +138,75 @@ def preprocess(images: Sequence[np.ndarray], resample: int = Image.BICUBIC) -> t
 
 
 class MixVprBackend:
-    """Descriptor backend around a loaded MixVPR model (CPU or any torch device)."""
+    """Descriptor backend over a MixVPR network run by ``run`` ((N, 3, 320, 320) float32 → (N, dim)): torch
+    on any device, or onnxruntime."""
 
-    def __init__(self, model: MixVPR, device: str = "cpu") -> None:
-        self.model = model.eval().to(device)
-        self.device = device
-        self.dim = model.aggregator.channel_proj.out_features * model.aggregator.row_proj.out_features
+    def __init__(self, run, dim: int, runtime: str) -> None:
+        self._run, self.dim, self.runtime = run, int(dim), runtime
         self.name = f"mixvpr-{self.dim}"
 
     @classmethod
-    def from_checkpoint(cls, path: str | Path, device: str = "cpu") -> MixVprBackend:
-        state = load_state_dict_file(path)
-        try:
-            out_channels = state["aggregator.channel_proj.weight"].shape[0]
-            out_rows = state["aggregator.row_proj.weight"].shape[0]
-        except KeyError as err:
-            raise CheckpointError(f"{path}: not a MixVPR checkpoint (no key {err})") from None
-        model = MixVPR(out_channels=out_channels, out_rows=out_rows)
-        strict_load(model, state, f"MixVPR ({out_channels} channels × {out_rows} rows)")
-        return cls(model, device)
+    def torch(cls, model: MixVPR, device: str = "cpu") -> MixVprBackend:
+        from egonav.runtime import apply_torch_threads
 
-    @torch.no_grad()
+        apply_torch_threads()
+        model = model.eval().to(device)
+
+        @torch.no_grad()
+        def run(x: np.ndarray) -> np.ndarray:
+            return model(torch.from_numpy(x).to(device)).cpu().numpy()
+
+        return cls(run, descriptor_size(model), "torch")
+
+    @classmethod
+    def onnx(cls, path: str | Path, threads: int | None = None) -> MixVprBackend:
+        from egonav.onnx_io import ort_session
+
+        session = ort_session(path, threads)
+        dim = session.get_outputs()[0].shape[1]
+        return cls(lambda x: session.run(["descriptor"], {"image": x})[0], dim, "onnxruntime")
+
+    @classmethod
+    def from_checkpoint(cls, path: str | Path, device: str = "cpu") -> MixVprBackend:
+        return cls.torch(load_mixvpr(path), device)
+
     def describe(self, images: Sequence[np.ndarray]) -> np.ndarray:
-        return self.model(preprocess(images).to(self.device)).cpu().numpy().astype(np.float32)
+        return np.asarray(self._run(preprocess(images).numpy()), dtype=np.float32)
+
+
+def descriptor_size(model: MixVPR) -> int:
+    """The model's descriptor length: out_channels × out_rows."""
+    return model.aggregator.channel_proj.out_features * model.aggregator.row_proj.out_features
+
+
+def load_mixvpr(path: str | Path) -> MixVPR:
+    """A MixVPR checkpoint loaded strictly (its descriptor size read from the key shapes)."""
+    state = load_state_dict_file(path)
+    try:
+        out_channels = state["aggregator.channel_proj.weight"].shape[0]
+        out_rows = state["aggregator.row_proj.weight"].shape[0]
+    except KeyError as err:
+        raise CheckpointError(f"{path}: not a MixVPR checkpoint (no key {err})") from None
+    model = MixVPR(out_channels=out_channels, out_rows=out_rows)
+    strict_load(model, state, f"MixVPR ({out_channels} channels × {out_rows} rows)")
+    return model.eval()
+
+
+def export_mixvpr_onnx(model: MixVPR, path: str | Path) -> Path:
+    """Write the model (eval mode) as ONNX: input ``image`` (N, 3, 320, 320), output ``descriptor`` (N, dim)."""
+    from egonav.onnx_io import export_onnx
+
+    batch = {0: "batch"}
+    return export_onnx(model, (torch.zeros(1, 3, INPUT_SIZE, INPUT_SIZE),), path, ["image"], ["descriptor"],
+                       dynamic_axes={"image": batch, "descriptor": batch}, metadata={"model": "mixvpr"})
 
 
 def mixvpr_backend(config: VprConfig) -> MixVprBackend:
-    """Registry factory of ``mixvpr``: the model in ``config.checkpoint`` on the CPU."""
+    """Registry factory of ``mixvpr``: the model in ``config.checkpoint`` on ``config.runtime`` (onnxruntime: an
+    export cached by the checkpoint's hash; torch: the CPU)."""
+    from egonav.runtime import cached_export, choose_runtime
+
+    if choose_runtime(config.runtime, "mixvpr") == "onnxruntime":
+        return MixVprBackend.onnx(cached_export(config.checkpoint, "mixvpr",
+                                                lambda out: export_mixvpr_onnx(load_mixvpr(config.checkpoint), out)))
     return MixVprBackend.from_checkpoint(config.checkpoint)

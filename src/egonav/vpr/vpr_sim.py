@@ -193,6 +193,10 @@ class VprSimBackend:
     def torch(cls, model) -> VprSimBackend:
         import torch
 
+        from egonav.runtime import apply_torch_threads
+
+        apply_torch_threads()
+
         def run(x: np.ndarray) -> np.ndarray:
             with torch.no_grad():
                 return model(torch.from_numpy(x)).numpy()
@@ -200,7 +204,7 @@ class VprSimBackend:
         return cls(run, "torch")
 
     @classmethod
-    def onnx(cls, path: str | Path, threads: int = 1) -> VprSimBackend:
+    def onnx(cls, path: str | Path, threads: int | None = None) -> VprSimBackend:
         from egonav.onnx_io import ort_session
 
         session = ort_session(path, threads)
@@ -210,33 +214,22 @@ class VprSimBackend:
         return normalise_rows(self._run(preprocess(images)))
 
 
-def _importable(module: str) -> bool:
-    import importlib.util
-
-    return importlib.util.find_spec(module) is not None
-
-
 def vpr_sim_backend(config: VprConfig) -> VprSimBackend:
     """Registry factory of ``vpr-sim``: the shipped network (or ``config.checkpoint``, a safetensors file, or
-    its ``.onnx`` export) on the runtime ``config.runtime`` picks (``auto``: onnxruntime when installed)."""
-    from egonav.registry import BackendUnavailableError
+    its ``.onnx`` export) on the runtime ``config.runtime`` picks. onnxruntime reads the ``.onnx`` beside the
+    weights (shipped with them), or an export cached by their hash where there is none."""
+    from egonav.runtime import cached_export, choose_runtime
 
     path = Path(config.checkpoint) if config.checkpoint else None
-    onnx_path = path if path is not None and path.suffix == ".onnx" else (
-        SHIPPED_ONNX if path is None else path.with_suffix(".onnx"))
-    runtime = config.runtime
-    if runtime == "auto":
-        runtime = "onnxruntime" if _importable("onnxruntime") and onnx_path.is_file() else "torch"
-    needed = {"onnxruntime": ("onnxruntime", "onnx"), "torch": ("torch", "torch")}[runtime]
-    if not _importable(needed[0]):
-        raise BackendUnavailableError(f"the descriptor backend 'vpr-sim' (vpr.runtime {config.runtime!r}) needs "
-                                      f"{needed[0]}, which is not installed: pip install 'egonav[{needed[1]}]' "
-                                      "(vpr-sim runs on onnxruntime or on torch)")
-    if runtime == "onnxruntime":
-        if not onnx_path.is_file():
-            raise ValueError(f"{onnx_path}: no ONNX export of the vpr-sim weights (write one with "
-                             "`egonav export vpr-sim`)")
-        return VprSimBackend.onnx(onnx_path)
     if path is not None and path.suffix == ".onnx":
-        raise ValueError(f"{path}: an ONNX file runs only with vpr.runtime onnxruntime or auto")
-    return VprSimBackend.torch(load_vpr_sim(path)[0])
+        if choose_runtime(config.runtime, "vpr-sim", can_export=False, onnx_file=path) != "onnxruntime":
+            raise ValueError(f"{path}: an ONNX file runs only with vpr.runtime onnxruntime or auto")
+        return VprSimBackend.onnx(path)
+    weights = path or SHIPPED_WEIGHTS
+    beside = weights.with_suffix(".onnx")
+    if choose_runtime(config.runtime, "vpr-sim", onnx_file=beside) == "torch":
+        return VprSimBackend.torch(load_vpr_sim(weights)[0])
+    if beside.is_file():
+        return VprSimBackend.onnx(beside)
+    return VprSimBackend.onnx(cached_export(weights, "vpr-sim",
+                                            lambda out: export_vpr_sim_onnx(load_vpr_sim(weights)[0], out)))
