@@ -196,3 +196,22 @@ def test_cli_export_gnm(model, tmp_path):
     assert result.exit_code == 0, result.output
     gap = float(result.output.rsplit(" ", 1)[-1])
     assert gap < 1e-3 and (tmp_path / "gnm.onnx").stat().st_size > 30e6
+
+
+def test_frames_preprocessed_once_give_the_network_the_official_input():
+    seen = []
+
+    def run(obs, goal):
+        seen.append((obs, goal))
+        return np.zeros((1, 1), np.float32), np.zeros((1, 5, 4), np.float32)
+
+    rng = np.random.default_rng(5)
+    predictor = GnmPredictor(run)
+    for i in range(9):
+        predictor.push(rng.integers(0, 256, (240, 320, 3), dtype=np.uint8), 0.25 * i)
+    goals = [rng.integers(0, 256, (240, 320, 3), dtype=np.uint8) for _ in range(2)]
+    for goal in (goals[0], goals[1], goals[0]):
+        predictor.predict(SubgoalQuery(goal, Pose2D.identity(), Pose2D.identity()))
+    np.testing.assert_array_equal(seen[0][0], preprocess_frames(predictor.context()))
+    for (_, goal_input), goal in zip(seen, (goals[0], goals[1], goals[0])):
+        np.testing.assert_array_equal(goal_input, preprocess_frames([goal]))

@@ -28,6 +28,7 @@ from egonav.prediction.base import SubgoalQuery, WaypointPrediction
 __all__ = ["GNM", "GnmPredictor", "gnm_predictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner"]
 
 IMAGE_SIZE = (85, 64)  # (width, height)
+GOAL_CACHE_SIZE = 8  # preprocessed subgoal images kept (the route's next few views)
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 _SETTING = ((1, 16, 1, 1), (6, 24, 2, 2), (6, 32, 3, 2), (6, 64, 4, 2), (6, 96, 3, 1), (6, 160, 3, 2), (6, 320, 1, 1))
@@ -188,7 +189,8 @@ class GnmPredictor:
         self.run = run
         self.config = config or PredictionConfig()
         self.name = name
-        self._frames: deque[tuple[float, np.ndarray]] = deque()
+        self._frames: deque[tuple[float, np.ndarray, np.ndarray]] = deque()  # (time, frame, preprocessed (3, 64, 85))
+        self._goals: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # id(image) → (image, preprocessed)
 
     @classmethod
     def from_checkpoint(cls, path: str | Path, config: PredictionConfig | None = None, device: str = "cpu") -> GnmPredictor:
@@ -196,27 +198,43 @@ class GnmPredictor:
 
     def reset(self) -> None:
         self._frames.clear()
+        self._goals.clear()
 
     def push(self, rgb: np.ndarray, time_s: float) -> None:
+        """Keep frame ``rgb`` taken at ``time_s`` (s) for the context; it is preprocessed once, here."""
         if self._frames and time_s < self._frames[-1][0]:
             raise ValueError(f"frame time {time_s} s is earlier than the previous frame's {self._frames[-1][0]} s")
-        self._frames.append((float(time_s), rgb))
+        self._frames.append((float(time_s), rgb, normalise_frames([resize_frame(rgb)])[0]))
         horizon = self.config.context_size * self.config.context_spacing_s + self.config.context_spacing_s
         while len(self._frames) > 1 and self._frames[1][0] <= time_s - horizon:
             self._frames.popleft()
 
-    def context(self) -> list[np.ndarray]:
-        """The context_size + 1 frames, oldest first, the current frame last."""
+    def _context_picks(self) -> list[int]:
+        """Indices into the kept frames of the context, oldest first, the current frame last."""
         if not self._frames:
             raise ValueError("no frame has been pushed yet")
-        times = np.array([t for t, _ in self._frames])
+        times = np.array([f[0] for f in self._frames])
         now = times[-1]
-        picks = [int(np.argmin(np.abs(times - (now - k * self.config.context_spacing_s))))
-                 for k in range(self.config.context_size, 0, -1)]
-        return [self._frames[i][1] for i in picks] + [self._frames[-1][1]]
+        return [int(np.argmin(np.abs(times - (now - k * self.config.context_spacing_s))))
+                for k in range(self.config.context_size, 0, -1)] + [len(times) - 1]
+
+    def context(self) -> list[np.ndarray]:
+        """The context_size + 1 frames, oldest first, the current frame last."""
+        return [self._frames[i][1] for i in self._context_picks()]
+
+    def _goal(self, image: np.ndarray) -> np.ndarray:
+        """The preprocessed goal image, remembered for the few map views that are subgoals in turn (the
+        cache holds the image, so its id stays its own while cached)."""
+        cached = self._goals.get(id(image))
+        if cached is None or cached[0] is not image:
+            if len(self._goals) >= GOAL_CACHE_SIZE:
+                self._goals.pop(next(iter(self._goals)))
+            cached = self._goals[id(image)] = (image, preprocess_frames([image]))
+        return cached[1]
 
     def predict(self, query: SubgoalQuery) -> WaypointPrediction:
-        dist, actions = self.run(preprocess_frames(self.context()), preprocess_frames([query.image]))
+        obs = np.concatenate([self._frames[i][2] for i in self._context_picks()])[None]
+        dist, actions = self.run(obs, self._goal(query.image))
         a = np.asarray(actions[0], dtype=np.float64)
         xy = a[:, :2] * self.config.metres_per_unit
         if a.shape[1] == 4:
