@@ -66,6 +66,7 @@ def test_bench_with_an_oracle_records_it_and_the_failure_cause(tmp_path):
     assert result.exit_code == 0, result.output
     record = json.loads((tmp_path / "results.jsonl").read_text())
     assert record["oracle"] == "localization" and "failure_cause" in record
+    assert record["setup_s"] > 0  # the episode's scene, map and agent reset, timed
     assert (record["failure_cause"] is None) == record["success"]
     assert "egonav [oracle: localization]" in (tmp_path / "table2_main.md").read_text()
 

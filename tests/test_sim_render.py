@@ -42,6 +42,12 @@ def test_labels_follow_semantic_classes(wall_renderer):
     assert np.isnan(view.depth[view.labels == Semantic.NONE]).all()
 
 
+def test_a_render_without_labels_skips_them_and_keeps_the_images(wall_renderer):
+    full, plain = wall_renderer.render(np.zeros(3)), wall_renderer.render(np.zeros(3), labels=False)
+    assert plain.labels is None and full.labels is not None
+    assert np.array_equal(plain.rgb, full.rgb) and np.array_equal(plain.depth, full.depth, equal_nan=True)
+
+
 def test_turning_away_from_the_wall_sees_nothing_within_range():
     renderer = MujocoRenderer(_wall_scene(), RobotConfig(width_px=32, height_px=24, max_depth_m=5.0, camera_pitch_down_deg=0.0))
     view = renderer.render(np.array([0.0, 0.0, np.pi]))

@@ -14,6 +14,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -191,13 +192,15 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     """Run one episode, calling ``on_step(observation, trace)`` after every agent step."""
     resolved = spec.resolved(options)
     config, robot = resolved.config, options.robot
+    setup_start = time.perf_counter()
     agent, truth = _agent(config, robot, options.oracle)
     episode, world = find_episode(spec.level, spec.seed, options, agent.vpr)
     truth.free, truth.topomap = world.free, world.topomap
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free,
                         lighting=Lighting.shifted() if options.lighting_shift else Lighting(),
                         effects=CameraEffects() if options.camera_effects else None,
-                        odometry=None if options.odometry_noise is None else OdometryNoise(multiplier=options.odometry_noise))
+                        odometry=None if options.odometry_noise is None else OdometryNoise(multiplier=options.odometry_noise),
+                        labels=getattr(agent.segmenter, "needs_labels", False))
     dt = agent.dt
     # the localization oracle also knows where the robot starts; otherwise the agent localizes itself
     start = int(np.argmin(np.linalg.norm(world.topomap.poses[:, :2] - np.asarray(episode.start_pose[:2]), axis=1))) \
@@ -205,6 +208,7 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     agent.reset(world.topomap, episode.goal_node, start_node=start)
     limit = int(math.ceil((options.step_limit_factor * episode.geodesic_m / config.planner.speed_v0_mps + 20.0) / dt))
     obs = env.reset()
+    setup_s = time.perf_counter() - setup_start
     stage_ms: dict[str, list[float]] = {s: [] for s in STAGES}
     trajectory = [env.pose[:2].round(3).tolist()]
     stop_reason, steps, info = "step limit", 0, env.info()
@@ -252,6 +256,7 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
         "stop_reason": stop_reason, "recoveries": recoveries, "recoveries_succeeded": recovered,
         "match_error_nodes": float(np.mean(match_errors)) if match_errors else None,
         "stage_ms": {s: float(np.mean(v)) if v else None for s, v in stage_ms.items()},
+        "setup_s": round(setup_s, 4),
         "start_node": episode.start_node, "goal_node": episode.goal_node,
         "failure_cause": None if failure is None else failure.cause,
         "failure_xy": None if failure is None else list(failure.where_xy),
@@ -286,14 +291,19 @@ def _worker(args: tuple[EpisodeSpec, RunOptions]) -> dict:
     return run_episode(spec, options)
 
 
-def _init_worker() -> None:
+def _init_worker(threads: int) -> None:
+    """A benchmark process: headless rendering, ``threads`` inference threads (OpenMP too, before torch loads)."""
+    from egonav.runtime import set_threads
+
     os.environ.setdefault("MUJOCO_GL", "egl")
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ["OMP_NUM_THREADS"] = str(threads)
+    set_threads(threads)
 
 
 def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path, *, workers: int = 1,
-                  resume: bool = False, progress: bool = True) -> list[dict]:
-    """Run every episode not yet in ``out_file`` (with ``resume``), appending each result as it finishes."""
+                  threads: int = 1, resume: bool = False, progress: bool = True) -> list[dict]:
+    """Run every episode not yet in ``out_file`` (with ``resume``), appending each result as it finishes;
+    ``workers`` processes of ``threads`` inference threads each."""
     out_file.parent.mkdir(parents=True, exist_ok=True)
     done = {episode_key(r) for r in read_results(out_file)} if resume else set()
     if not resume and out_file.exists():
@@ -306,6 +316,7 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
         if key not in done:
             todo.append(spec)
             configs[resolved.digest] = resolved.config
+    _init_worker(threads)
     for config in configs.values():  # a backend that cannot be built fails here, before any worker starts
         _agent(config, options.robot, options.oracle)
     results: list[dict] = []
@@ -328,12 +339,11 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
 
     try:
         if workers <= 1:
-            _init_worker()
             for spec in todo:
                 store(run_episode(spec, options))
         else:
             ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker) as pool:
+            with ctx.Pool(workers, initializer=_init_worker, initargs=(threads,)) as pool:
                 for record in pool.imap_unordered(_worker, [(s, options) for s in todo]):
                     store(record)
     finally:

@@ -30,6 +30,8 @@ _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a des
               help="Episodes per level: the first N seeds of the list.")
 @click.option("--seeds", default=None, help="Comma-separated episode seeds (default: the published list 0..29).")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True)
+@click.option("--threads", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Inference threads per worker (torch and onnxruntime); workers × threads should not exceed the cores.")
 @path_option("--out", "out_dir", required=True, file_okay=False)
 @click.option("--resume", is_flag=True, help="Skip the episodes already in OUT/results.jsonl.")
 @click.option("--dynamic", is_flag=True, help="Two people cross the route.")
@@ -48,7 +50,7 @@ _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a des
                    "true heading, no recovery) or of the predictor (1 m ahead on the geodesic to the subgoal); "
                    "recorded per episode.")
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
-          out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, camera_effects: bool,
+          threads: int, out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, camera_effects: bool,
           odometry_noise: str, scenes: str, predictor: str, vpr: str, success_radius: float, oracle: str | None) -> None:
     """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
     from egonav.bench.report import write_reports
@@ -63,7 +65,7 @@ def bench(presets: str | None, config_file: Path | None, levels: str, episodes: 
                          lighting_shift=lighting_shift, camera_effects=camera_effects, cache_dir=str(out_dir / "cache"),
                          oracle=oracle, odometry_noise=_odometry_noise(odometry_noise), scenes=scenes)
     require_writable(out_dir)
-    run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, resume=resume)
+    run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, threads=threads, resume=resume)
     click.echo(write_reports(read_results(out_dir / "results.jsonl"), out_dir))
 
 

@@ -26,7 +26,8 @@ class Segmentation:
 @runtime_checkable
 class Segmenter(Protocol):
     """Traversable floor of one RGB-D frame. ``labels`` are the simulator's per-pixel classes when the
-    observation has them (only segmenters that read ground truth use them)."""
+    observation has them (only segmenters that read ground truth use them; such a segmenter says so with a
+    class attribute ``needs_labels = True``, and the benchmark renders labels only for those)."""
 
     name: str
 

@@ -14,6 +14,7 @@ class SimLabelSegmenter:
     """Floor from the labels of the current frame (``Observation.labels``, passed as ``labels``)."""
 
     name = "sim-labels"
+    needs_labels = True
 
     def reset(self) -> None:
         """Nothing to forget between episodes."""

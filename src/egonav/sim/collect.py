@@ -124,6 +124,6 @@ def collect_map(scene: Scene, robot: RobotConfig | None = None, config: Collecti
                              rng.normal(0, config.pose_noise_rad, len(poses))])
     frames = []
     for i, pose in enumerate(poses):
-        view = renderer.render(pose)
+        view = renderer.render(pose, labels=False)
         frames.append(Frame(view.rgb, view.depth, tuple(pose + noise[i]), i * config.node_spacing_m / robot.max_speed_mps))
     return build_topomap([frames], MapBuildConfig(node_spacing_m=config.node_spacing_m))

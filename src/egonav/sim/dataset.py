@@ -318,7 +318,7 @@ def export_dataset(out_dir: Path, num_scenes: int, *, trajectories_per_scene: in
             shutil.rmtree(staging, ignore_errors=True)
             staging.mkdir()
             for i, pose in enumerate(poses):
-                Image.fromarray(renderer.render(pose).rgb).save(staging / f"{i}.jpg", quality=95)
+                Image.fromarray(renderer.render(pose, labels=False).rgb).save(staging / f"{i}.jpg", quality=95)
             with open(staging / "traj_data.pkl", "wb") as f:
                 pickle.dump({"position": poses[:, :2].astype(np.float64), "yaw": poses[:, 2].astype(np.float64)}, f)
             staging.rename(folder)

@@ -36,14 +36,15 @@ class NavigationEnv:
     sub-step pose and the collision is recorded. People move along their paths as time passes.
     ``effects`` adds a real camera's exposure drift, noise, blur and depth errors to every frame;
     ``odometry`` gives every observation wheel odometry of the executed motion with those errors (None:
-    the observations carry no odometry).
+    the observations carry no odometry). ``labels``: the observations carry the simulator's per-pixel
+    labels (a second render pass; only ground-truth segmenters read them).
     """
 
     def __init__(self, scene: Scene, episode: Episode, robot: RobotConfig | None = None, *,
                  lighting: Lighting | None = None, renderer: MujocoRenderer | None = None,
                  free: FreeSpace | None = None, effects: CameraEffects | None = None,
-                 odometry: OdometryNoise | None = None) -> None:
-        self.scene, self.episode = scene, episode
+                 odometry: OdometryNoise | None = None, labels: bool = True) -> None:
+        self.scene, self.episode, self.labels = scene, episode, labels
         self.effects, self.odometry = effects, odometry
         self.robot = robot or RobotConfig()
         self.free = free or FreeSpace.from_scene(scene, self.robot.radius_m, self.robot.height_m)
@@ -89,7 +90,7 @@ class NavigationEnv:
             padded = np.full((self.renderer.num_people, 2), np.nan)
             padded[: len(people)] = people
             self.renderer.set_people(padded)
-        view = self.renderer.render(self.pose)
+        view = self.renderer.render(self.pose, labels=self.labels)
         rgb, depth = view.rgb, view.depth
         if self._effects is not None:
             rgb, depth = self._effects.apply(rgb, depth, self._yaw_rate, self._camera.fx)

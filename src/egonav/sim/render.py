@@ -61,11 +61,12 @@ class Lighting:
 
 @dataclass(frozen=True, eq=False)
 class RenderedView:
-    """rgb: H×W×3 uint8; depth: H×W float32 planar metres (NaN: nothing within range); labels: H×W uint8 Semantic."""
+    """rgb: H×W×3 uint8; depth: H×W float32 planar metres (NaN: nothing within range); labels: H×W uint8
+    Semantic (None when the render was asked for none)."""
 
     rgb: np.ndarray
     depth: np.ndarray
-    labels: np.ndarray
+    labels: np.ndarray | None
 
 
 def _import_mujoco():
@@ -324,8 +325,9 @@ class MujocoRenderer:
         self._mj.mj_kinematics(self.model, self.data)
         self._mj.mj_camlight(self.model, self.data)
 
-    def render(self, pose: np.ndarray) -> RenderedView:
-        """RGB, depth and labels from the camera of a robot at world pose (x, y, yaw)."""
+    def render(self, pose: np.ndarray, labels: bool = True) -> RenderedView:
+        """RGB, depth and (with ``labels``; a second render pass) labels from the camera of a robot at world
+        pose (x, y, yaw)."""
         mj, m = self._mj, self.model
         self._context.make_current()
         self._set_pose(np.asarray(pose, dtype=float))
@@ -333,6 +335,9 @@ class MujocoRenderer:
         mj.mjv_updateScene(m, self.data, self._option, None, self._camera, mj.mjtCatBit.mjCAT_ALL, self._scene)
         mj.mjr_render(self._viewport, self._scene, self._mjr)
         mj.mjr_readPixels(self._rgb, self._depth, self._viewport, self._mjr)
+        view = RenderedView(np.flipud(self._rgb).copy(), self._metric_depth(), None)
+        if not labels:
+            return view
         self._scene.flags[mj.mjtRndFlag.mjRND_SEGMENT] = 1
         self._scene.flags[mj.mjtRndFlag.mjRND_IDCOLOR] = 1
         try:
@@ -341,7 +346,7 @@ class MujocoRenderer:
         finally:
             self._scene.flags[mj.mjtRndFlag.mjRND_SEGMENT] = 0
             self._scene.flags[mj.mjtRndFlag.mjRND_IDCOLOR] = 0
-        return RenderedView(np.flipud(self._rgb).copy(), self._metric_depth(), self._labels())
+        return RenderedView(view.rgb, view.depth, self._labels())
 
     def _metric_depth(self) -> np.ndarray:
         # Reversed-Z buffer (mjDEPTH_ZEROFAR): buf = n (f − z) / (z (f − n)), so z = n f / (buf (f − n) + n).

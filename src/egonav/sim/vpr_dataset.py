@@ -181,7 +181,7 @@ def _write_scene(folder: Path, scene: Scene, robot: RobotConfig, rng: np.random.
             row["room"] = int(room_of(scene, pose[:2])[0])
             place_dir = staging / f"{row['place']:04d}"
             place_dir.mkdir(exist_ok=True)
-            Image.fromarray(renderer.render(pose).rgb).save(place_dir / f"{row['image']}.jpg", quality=92)
+            Image.fromarray(renderer.render(pose, labels=False).rgb).save(place_dir / f"{row['image']}.jpg", quality=92)
     finally:
         renderer.close()
     with open(staging / "images.csv", "w", newline="") as f:

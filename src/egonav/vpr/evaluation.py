@@ -93,7 +93,7 @@ def evaluate_vpr(backends: dict[str, VprConfig], scenes: Sequence[tuple[str, int
             hops = shortest_path(adjacency, directed=False, unweighted=True)
             renderer.set_lighting(Lighting.shifted() if conditions.lighting_shift else Lighting())
             poses = query_poses(base_map, path, free, conditions)
-            images = [renderer.render(p).rgb for p in poses]
+            images = [renderer.render(p, labels=False).rgb for p in poses]
         finally:
             renderer.close()
         truth = np.array([int(np.argmin(np.linalg.norm(base_map.poses[:, :2] - p[:2], axis=1))) for p in poses])
