@@ -59,3 +59,28 @@ def test_undecodable_files_are_one_line_errors(recording, tmp_path):
                                        str(depth), "--out", str(tmp_path / "map")])
     assert result.exit_code == 2 and result.output.count("\n") == 1
     assert "row 5" in result.output and "s0_00003.png: not a readable image" in result.output
+
+
+def test_building_a_map_decodes_only_the_frames_it_keeps(recording, monkeypatch):
+    import egonav.topomap.recording as recording_module
+    from egonav.topomap import MapBuildConfig, build_topomap
+
+    images, poses, depth = recording
+    decoded = []
+    real = recording_module.read_rgb
+    monkeypatch.setattr(recording_module, "read_rgb", lambda path: decoded.append(path.name) or real(path))
+    sequences = read_recording(images, poses, depth)
+    assert decoded == []  # reading checks headers only
+    topomap = build_topomap(sequences, MapBuildConfig(node_spacing_m=0.5))
+    assert len(sequences[0]) == 21 and len(decoded) == len(topomap.views) == 5  # frames every 0.1 m, kept every 0.5 m
+
+
+def test_a_corrupt_image_of_a_kept_frame_names_its_row_when_the_map_is_built(recording):
+    from egonav.topomap import build_topomap
+
+    images, poses, depth = recording
+    data = (images / "s0_00000.png").read_bytes()
+    (images / "s0_00000.png").write_bytes(data[: len(data) // 2])  # truncated: the header still reads
+    sequences = read_recording(images, poses, depth)
+    with pytest.raises(RecordingError, match=r"row 2: .*s0_00000\.png"):
+        build_topomap(sequences)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,8 +35,10 @@ class Frame:
     timestamp_s: float
 
 
-def build_topomap(sequences: Iterable[Sequence[Frame]], config: MapBuildConfig | None = None) -> TopoMap:
-    """Turn recorded sequences into one map.
+def build_topomap(sequences: Iterable[Iterable[Frame]], config: MapBuildConfig | None = None) -> TopoMap:
+    """Turn recorded sequences into one map. A frame is a :class:`Frame` or anything with its attributes
+    (a :class:`~egonav.topomap.recording.RecordedFrame` decodes its images on access): ``rgb`` and ``depth``
+    are read only for the frames kept, so sequences may be streams of any length.
 
     Within a sequence a frame is kept once the path travelled since the last kept frame reaches
     ``node_spacing_m`` (the first frame is always kept). A kept frame within ``merge_radius_m`` of an
