@@ -44,7 +44,13 @@ def map_build(images_dir: Path, poses_csv: Path, depth_dir: Path | None, out_dir
     sequences = read_recording(images_dir, poses_csv, depth_dir, max_step_m=max_step_m)
     frames = sum(len(s) for s in sequences)
     with tqdm(total=frames, unit="frame", desc="building") as bar:
-        topomap = build_topomap(((bar.update(1) or f for f in s) for s in sequences), config)
+
+        def counted(frames):
+            for frame in frames:
+                yield frame
+                bar.update(1)
+
+        topomap = build_topomap((counted(s) for s in sequences), config)
     save_topomap(topomap, out_dir)
     click.echo(f"wrote {out_dir}: {topomap.num_nodes} nodes, {len(topomap.views)} views, "
                f"{topomap.num_edges} edges from {frames} frames in {len(sequences)} sequence(s)")
