@@ -39,6 +39,28 @@ def test_plane_fit_recovers_a_tilted_floor():
     np.testing.assert_allclose(plane, [0.02, -0.01, 0.03], atol=3e-3)
 
 
+def test_least_squares_plane_hand_values():
+    from egonav.perception.ground_plane import _least_squares_plane
+
+    # z = 0.1 x − 0.2 y + 0.3 exactly at four corners of a unit square: the fit is exact
+    corners = np.array([[0, 0, 0.3], [1, 0, 0.4], [0, 1, 0.1], [1, 1, 0.2]], float)
+    np.testing.assert_allclose(_least_squares_plane(corners), [0.1, -0.2, 0.3], atol=1e-12)
+    # two points off the plane z = 0 by ±0.1 average out: z = 0 at the same x, y
+    np.testing.assert_allclose(_least_squares_plane(np.array([[0, 0, 0.1], [0, 0, -0.1], [1, 0, 0], [0, 1, 0]],
+                                                             float)), [0, 0, 0], atol=1e-12)
+    assert _least_squares_plane(np.array([[0, 0, 1.0], [1, 1, 1.0], [2, 2, 1.0]])).tolist() == [0, 0, 0]  # a line
+
+
+def test_point_components_are_the_back_projected_points():
+    from egonav.geometry import depth_to_points_base, point_components
+
+    depth = np.random.default_rng(1).uniform(0.5, 4.0, (48, 64)).astype(np.float32)
+    depth[3, 5] = np.nan
+    points = depth_to_points_base(depth, CAMERA, MOUNT)
+    for k, component in enumerate(point_components(depth, CAMERA, MOUNT)):
+        np.testing.assert_array_equal(component, points[..., k])
+
+
 @pytest.mark.parametrize("what", ["all NaN", "no floor"])
 def test_no_floor_gives_an_empty_mask_not_an_error(what):
     depth = np.full((48, 64), np.nan, np.float32) if what == "all NaN" else np.full((48, 64), 0.5, np.float32)

@@ -24,6 +24,7 @@ __all__ = [
     "Pose2D",
     "depth_to_points_base",
     "pixel_rays_base",
+    "point_components",
     "relative_poses",
     "wrap_angle",
 ]
@@ -194,6 +195,25 @@ def pixel_rays_base(camera: PinholeCamera, mount: CameraMount) -> np.ndarray:
     rays = (optical @ mount.base_R_optical().T).astype(np.float32)
     rays.setflags(write=False)
     return rays
+
+
+@lru_cache(maxsize=16)
+def _ray_components(camera: PinholeCamera, mount: CameraMount) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rays = pixel_rays_base(camera, mount)
+    parts = tuple(np.ascontiguousarray(rays[:, k].reshape(camera.height, camera.width)) for k in range(3))
+    for part in parts:
+        part.setflags(write=False)
+    return parts
+
+
+def point_components(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount) -> tuple[np.ndarray, ...]:
+    """The base-frame points of a depth image as three H×W float32 arrays (x forward, y left, z up; metres;
+    NaN where depth is NaN): :func:`depth_to_points_base` by component, for per-pixel arithmetic."""
+    depth = np.asarray(depth, dtype=np.float32)
+    if depth.shape != (camera.height, camera.width):
+        raise ValueError(f"depth has shape {depth.shape}, camera expects ({camera.height}, {camera.width})")
+    origin = mount.base_t_optical().astype(np.float32)
+    return tuple(depth * ray + origin[k] for k, ray in enumerate(_ray_components(camera, mount)))
 
 
 def depth_to_points_base(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount) -> np.ndarray:

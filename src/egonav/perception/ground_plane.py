@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from egonav.geometry import CameraMount, PinholeCamera, depth_to_points_base
+from egonav.geometry import CameraMount, PinholeCamera, point_components
 from egonav.perception import PerceptionConfig
 from egonav.perception.base import Segmentation, check_rgbd
 
@@ -53,9 +53,37 @@ def fit_floor_plane(points: np.ndarray, config: PerceptionConfig, rng: np.random
         k = int(np.argmax((np.abs(scored @ n.T + offsets) < tol).sum(axis=0)))
         inliers = near[np.abs(near @ n[k] + offsets[k]) < tol]
         if len(inliers) >= 3:
-            design = np.column_stack([inliers[:, 0], inliers[:, 1], np.ones(len(inliers))])
-            best = np.linalg.lstsq(design, inliers[:, 2], rcond=None)[0]
+            best = _least_squares_plane(inliers.astype(np.float64))
     return best
+
+
+def _least_squares_plane(points: np.ndarray) -> np.ndarray:
+    """(a, b, c) minimising Σ (a·x + b·y + c − z)² over (N, 3) points, by the 3×3 normal equations
+    (the prior (0, 0, 0) when they are singular: the points lie on one line)."""
+    x, y, z = points.T
+    n = float(len(points))
+    sx, sy = x.sum(), y.sum()
+    gram = np.array([[x @ x, x @ y, sx], [x @ y, y @ y, sy], [sx, sy, n]])
+    try:
+        return np.linalg.solve(gram, np.array([x @ z, y @ z, z.sum()]))
+    except np.linalg.LinAlgError:
+        return np.zeros(3)
+
+
+def _normal_agreement(x: np.ndarray, y: np.ndarray, z: np.ndarray, plane_normal: np.ndarray,
+                      cos_limit: float) -> np.ndarray:
+    """(h, w) in [0, 1]: how closely each point's local normal (the cross product of its neighbours'
+    differences along the row and the column) follows ``plane_normal``: 0 at ``cos_limit`` or worse, 1 when
+    parallel, and 1 where the normal is undefined (the border, invalid neighbours)."""
+    ux, uy, uz = (a[1:-1, 2:] - a[1:-1, :-2] for a in (x, y, z))
+    vx, vy, vz = (a[2:, 1:-1] - a[:-2, 1:-1] for a in (x, y, z))
+    nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cos_tilt = np.abs(nx * plane_normal[0] + ny * plane_normal[1] + nz * plane_normal[2]) / np.sqrt(
+            nx * nx + ny * ny + nz * nz)
+    term = np.ones(x.shape, dtype=np.float32)
+    term[1:-1, 1:-1] = np.clip((np.nan_to_num(cos_tilt, nan=1.0) - cos_limit) / (1.0 - cos_limit), 0.0, 1.0)
+    return term
 
 
 class GroundPlaneSegmenter:
@@ -81,28 +109,22 @@ class GroundPlaneSegmenter:
         if depth.shape != (self.camera.height, self.camera.width):
             raise ValueError(f"depth is {depth.shape}, the camera is {self.camera.height}×{self.camera.width}")
         small = depth[::stride, ::stride]
-        small = np.where(np.isfinite(small) & (small > 0) & (small <= c.max_range_m), small, np.nan).astype(np.float32)
-        points = depth_to_points_base(small, self.camera.subsampled(stride, stride), self.mount)
-        valid = np.isfinite(points[..., 2])
-        plane = fit_floor_plane(points[valid], c, self._rng) if valid.any() else np.zeros(3)
-        height = points[..., 2] - (plane[0] * points[..., 0] + plane[1] * points[..., 1] + plane[2])
-        tol = c.floor_tolerance_m
-        # local normal from the cross product of the neighbours' differences along rows and columns
-        du = np.zeros_like(points)
-        dv = np.zeros_like(points)
-        du[:, 1:-1] = points[:, 2:] - points[:, :-2]
-        dv[1:-1] = points[2:] - points[:-2]
-        normal = np.cross(du, dv)
-        norm = np.linalg.norm(normal, axis=-1)
+        with np.errstate(invalid="ignore"):
+            small = np.where((small > 0) & (small <= c.max_range_m), small, np.nan).astype(np.float32)  # NaN fails both
+        x, y, z = point_components(small, self.camera.subsampled(stride, stride), self.mount)
+        valid = np.isfinite(z)
+        plane = fit_floor_plane(np.column_stack([x[valid], y[valid], z[valid]]), c, self._rng) if valid.any() \
+            else np.zeros(3)
+        height = z - (plane[0] * x + plane[1] * y + plane[2])
         plane_normal = np.array([-plane[0], -plane[1], 1.0]) / math.sqrt(plane[0] ** 2 + plane[1] ** 2 + 1.0)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cos_tilt = np.abs(normal @ plane_normal) / norm
-        cos_limit = math.cos(math.radians(c.max_normal_tilt_deg))
-        normal_term = np.clip((np.nan_to_num(cos_tilt, nan=1.0) - cos_limit) / (1.0 - cos_limit), 0.0, 1.0)
+        normal_term = _normal_agreement(x, y, z, plane_normal, math.cos(math.radians(c.max_normal_tilt_deg)))
+        tol = c.floor_tolerance_m
         confidence = np.where(valid, np.exp(-0.5 * (height / tol) ** 2) * normal_term, 0.0).astype(np.float32)
         h, w = depth.shape
-        full = np.repeat(np.repeat(confidence, stride, axis=0), stride, axis=1)[:h, :w]
-        full = np.where(np.isfinite(depth), np.clip(full, 0.0, 1.0), 0.0).astype(np.float32)
+        rows, cols = confidence.shape
+        full = np.broadcast_to(confidence[:, None, :, None], (rows, stride, cols, stride)).reshape(
+            rows * stride, cols * stride)[:h, :w]
+        full = np.where(np.isfinite(depth), full, np.float32(0.0))
         return Segmentation(full >= self.threshold, full)
 
 
