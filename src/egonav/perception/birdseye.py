@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import binary_closing, distance_transform_edt, uniform_filter
 
-from egonav.geometry import CameraMount, GridSpec, PinholeCamera, pixel_rays_base
+from egonav.geometry import CameraMount, GridSpec, PinholeCamera, point_components
 from egonav.perception import PerceptionConfig
 from egonav.perception.base import Segmentation
 
@@ -56,24 +56,23 @@ def birdseye_grid(segmentation: Segmentation, depth: np.ndarray, camera: Pinhole
     """Project a segmentation into the base-frame grid."""
     spec = grid_spec(config)
     cs = config.grid_column_stride
-    sub = depth[:, ::cs].ravel()
-    with np.errstate(invalid="ignore"):
-        index = np.flatnonzero(sub <= config.max_range_m)  # NaN compares False: valid pixels in range
-    rays = pixel_rays_base(camera.subsampled(1, cs), mount)[index]
-    p = sub[index, None].astype(np.float32) * rays + mount.base_t_optical().astype(np.float32)
-    i = np.floor((p[:, 0] - spec.x_min) / spec.resolution_m).astype(np.int32)
-    j = np.floor((p[:, 1] - spec.y_min) / spec.resolution_m).astype(np.int32)
-    inside = (i >= 0) & (i < spec.rows) & (j >= 0) & (j < spec.cols)
-    flat = i[inside] * spec.cols + j[inside]
-    pixel = index[inside]
-    trav = segmentation.traversable[:, ::cs].ravel()[pixel]
-    conf = segmentation.confidence[:, ::cs].ravel()[pixel]
-    z = p[inside, 2]
+    sub = np.ascontiguousarray(depth[:, ::cs], dtype=np.float32)
+    x, y, z = point_components(sub, camera.subsampled(1, cs), mount)
+    with np.errstate(invalid="ignore"):  # NaN (invalid depth) compares False: such pixels fall in no cell
+        rows_f = (x - np.float32(spec.x_min)) / np.float32(spec.resolution_m)
+        cols_f = (y - np.float32(spec.y_min)) / np.float32(spec.resolution_m)
+        inside = (sub <= config.max_range_m) & (rows_f >= 0) & (rows_f < spec.rows) & (cols_f >= 0) & (cols_f < spec.cols)
+    flat = np.where(inside, rows_f, 0).astype(np.int32) * spec.cols + np.where(inside, cols_f, 0).astype(np.int32)
+    traversable_pixel = segmentation.traversable[:, ::cs] & inside
+    obstacle_pixel = inside & ~segmentation.traversable[:, ::cs] & (z >= config.obstacle_min_height_m) & (
+        z <= config.obstacle_max_height_m)
     n = spec.rows * spec.cols
-    trav_count = np.bincount(flat[trav], minlength=n)
-    conf_sum = np.bincount(flat[trav], weights=conf[trav], minlength=n)
-    is_obstacle = ~trav & (z >= config.obstacle_min_height_m) & (z <= config.obstacle_max_height_m)
-    obstacle = (np.bincount(flat[is_obstacle], minlength=n) > 0).reshape(spec.shape)
+    trav_cells = flat[traversable_pixel]
+    trav_count = np.bincount(trav_cells, minlength=n)
+    conf_sum = np.bincount(trav_cells, weights=segmentation.confidence[:, ::cs][traversable_pixel], minlength=n)
+    obstacle = np.zeros(n, dtype=bool)
+    obstacle[flat[obstacle_pixel]] = True
+    obstacle = obstacle.reshape(spec.shape)
     traversable = (trav_count > 0).reshape(spec.shape)
     closed = binary_closing(traversable, structure=np.ones((3, 3), dtype=bool)) & ~obstacle
     confidence = np.zeros(n)
