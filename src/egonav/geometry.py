@@ -25,6 +25,7 @@ __all__ = [
     "depth_to_points_base",
     "pixel_rays_base",
     "point_components",
+    "ray_components",
     "relative_poses",
     "wrap_angle",
 ]
@@ -198,7 +199,8 @@ def pixel_rays_base(camera: PinholeCamera, mount: CameraMount) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def _ray_components(camera: PinholeCamera, mount: CameraMount) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def ray_components(camera: PinholeCamera, mount: CameraMount) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`pixel_rays_base` as three read-only H×W float32 arrays (x, y, z components). Cached per camera."""
     rays = pixel_rays_base(camera, mount)
     parts = tuple(np.ascontiguousarray(rays[:, k].reshape(camera.height, camera.width)) for k in range(3))
     for part in parts:
@@ -213,7 +215,7 @@ def point_components(depth: np.ndarray, camera: PinholeCamera, mount: CameraMoun
     if depth.shape != (camera.height, camera.width):
         raise ValueError(f"depth has shape {depth.shape}, camera expects ({camera.height}, {camera.width})")
     origin = mount.base_t_optical().astype(np.float32)
-    return tuple(depth * ray + origin[k] for k, ray in enumerate(_ray_components(camera, mount)))
+    return tuple(depth * ray + origin[k] for k, ray in enumerate(ray_components(camera, mount)))
 
 
 def depth_to_points_base(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount) -> np.ndarray:

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from egonav.geometry import CameraMount, PinholeCamera, pixel_rays_base
+from egonav.geometry import CameraMount, PinholeCamera, point_components, ray_components
 from egonav.planner import PlannerConfig
 from egonav.planner.library import (
     NUM_GROUPS,
@@ -80,29 +80,40 @@ def obstacle_cloud(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount,
     ≤ 0) whose ray would meet the floor within R0 puts an obstacle point where it meets it, so no path
     runs over floor the camera did not see."""
     stride = config.cloud_stride
-    flat = np.asarray(depth, dtype=np.float32)[::stride, ::stride].ravel()
+    sub = np.ascontiguousarray(np.asarray(depth, dtype=np.float32)[::stride, ::stride])
+    camera = camera.subsampled(stride, stride)
     with np.errstate(invalid="ignore"):
-        valid = (flat > 0) & np.isfinite(flat)  # NaN compares False
-    rays = pixel_rays_base(camera.subsampled(stride, stride), mount)
-    origin = mount.base_t_optical().astype(np.float32)
-    points = flat[valid, None] * rays[valid] + origin
-    unknown_rays = rays[~valid & (rays[:, 2] < 0)]
-    if len(unknown_rays):
-        floor = (-origin[2] / unknown_rays[:, 2])[:, None] * unknown_rays + origin
-        floor[:, 2] = 0.5 * (config.min_height_m + config.max_height_m)  # inside the height band
-        points = np.concatenate([points, floor])
+        valid = (sub > 0) & np.isfinite(sub)  # NaN compares False
+    x, y, z = point_components(np.where(valid, sub, np.float32(0.0)), camera, mount)
     reach = config.horizon_r0_m
     nxy = int(np.ceil(2 * reach / config.cell_m))
     nz = int(np.ceil((config.max_height_m - config.min_height_m) / config.cell_m))
-    cells = np.floor((points - np.array([-reach, -reach, config.min_height_m], dtype=np.float32)) / config.cell_m)
-    inside = ((cells[:, 0] >= 0) & (cells[:, 0] < nxy) & (cells[:, 1] >= 0) & (cells[:, 1] < nxy)
-              & (points[:, 2] > config.min_height_m) & (points[:, 2] < config.max_height_m))
-    c = cells[inside].astype(np.int64)
     occupied = np.zeros(nxy * nxy * nz, dtype=bool)  # a voxel bitmap: O(pixels) instead of a sort
-    occupied[(c[:, 0] * nxy + c[:, 1]) * nz + np.minimum(c[:, 2], nz - 1)] = True
+    _mark_voxels(occupied, x[valid], y[valid], z[valid], config, nxy, nz)
+    rx, ry, rz = (ray[~valid] for ray in ray_components(camera, mount))
+    down = rz < 0
+    if down.any():
+        origin = mount.base_t_optical().astype(np.float32)
+        reach_floor = -origin[2] / rz[down]
+        _mark_voxels(occupied, reach_floor * rx[down] + origin[0], reach_floor * ry[down] + origin[1],
+                     np.full(int(down.sum()), 0.5 * (config.min_height_m + config.max_height_m), np.float32),
+                     config, nxy, nz)
     keys = np.flatnonzero(occupied)
     voxels = np.stack([keys // (nxy * nz), (keys // nz) % nxy, keys % nz], axis=1).astype(np.float32)
     return (voxels + 0.5) * config.cell_m + np.array([-reach, -reach, config.min_height_m], dtype=np.float32)
+
+
+def _mark_voxels(occupied: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarray, config: PlannerConfig,
+                 nxy: int, nz: int) -> None:
+    """Set the voxels (``cell_m`` cubes from (−R0, −R0, min_height)) that hold the points (x, y, z; float32
+    metres, base frame) within the horizon square and strictly inside the height band."""
+    reach = np.float32(config.horizon_r0_m)
+    i = np.floor((x + reach) / config.cell_m)
+    j = np.floor((y + reach) / config.cell_m)
+    k = np.floor((z - np.float32(config.min_height_m)) / config.cell_m)
+    inside = (i >= 0) & (i < nxy) & (j >= 0) & (j < nxy) & (z > config.min_height_m) & (z < config.max_height_m)
+    occupied[(i[inside].astype(np.int64) * nxy + j[inside].astype(np.int64)) * nz
+             + np.minimum(k[inside].astype(np.int64), nz - 1)] = True
 
 
 def _escape_sign(points: np.ndarray, dist: np.ndarray) -> float:
