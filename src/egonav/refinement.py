@@ -128,19 +128,24 @@ def consistency_check(segmentation: Segmentation, depth: np.ndarray, config: Ref
 def weighted_clearance(grid: BirdsEyeGrid, points_xy: np.ndarray, window_m: float) -> np.ndarray:
     """d(w): the mean clearance over a square window around each point, each cell weighted by its
     traversability confidence; where all weights are 0 (an obstacle or unseen cell) the cell's own
-    clearance. Points outside the grid get NaN."""
+    clearance. Points outside the grid get NaN. Window sums come from summed-area tables of the grid."""
     spec = grid.spec
-    pts = np.asarray(points_xy, dtype=float).reshape(-1, 2)
-    ij = spec.cell_of(pts)
+    ij = spec.cell_of(np.asarray(points_xy, dtype=float).reshape(-1, 2))
+    inside = spec.contains(ij)
+    i, j = ij[inside, 0], ij[inside, 1]
     r = int(round(window_m / spec.resolution_m))
-    out = np.full(len(pts), np.nan)
-    for n, (i, j) in enumerate(ij):
-        if not spec.contains(np.array([i, j])):
-            continue
-        sl = (slice(max(i - r, 0), i + r + 1), slice(max(j - r, 0), j + r + 1))
-        weights = grid.confidence[sl] * grid.traversable[sl]
-        total = weights.sum()
-        out[n] = (weights * grid.clearance_m[sl]).sum() / total if total > 0 else grid.clearance_m[i, j]
+    weights = grid.confidence.astype(np.float64) * grid.traversable
+    # one summed-area table of three layers: Σ weight, Σ weight × clearance, and the count of weighted cells
+    # (integers, exact in float64: "no weight at all" is decided exactly, not from a rounded float sum)
+    layers = np.stack([weights, weights * grid.clearance_m, weights > 0])
+    table = np.zeros((3, spec.rows + 1, spec.cols + 1))
+    np.cumsum(np.cumsum(layers, axis=1), axis=2, out=table[:, 1:, 1:])
+    r0, r1 = np.clip(i - r, 0, spec.rows), np.clip(i + r + 1, 0, spec.rows)
+    c0, c1 = np.clip(j - r, 0, spec.cols), np.clip(j + r + 1, 0, spec.cols)
+    total, weighted, count = table[:, r1, c1] - table[:, r0, c1] - table[:, r1, c0] + table[:, r0, c0]
+    out = np.full(len(ij), np.nan)
+    some = count > 0.5
+    out[inside] = np.where(some, weighted / np.where(some, total, 1.0), grid.clearance_m[i, j])
     return out
 
 
