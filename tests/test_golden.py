@@ -34,7 +34,7 @@ def test_egonav_reaches_the_goal(records, seed):
 
 
 def _without_timing(record: dict) -> dict:
-    return {k: v for k, v in record.items() if k != "stage_ms"}
+    return {k: v for k, v in record.items() if k not in ("stage_ms", "setup_s")}
 
 
 def test_a_reused_agent_drives_as_a_fresh_one(records, options):
