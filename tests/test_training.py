@@ -160,7 +160,8 @@ def test_epoch_sampling_depends_on_the_seed_and_epoch_alone(dataset_dir):
 
 def test_gnm_sim_export_round_trips_in_float16(dataset_dir, tmp_path):
     from egonav.prediction.gnm import preprocess_frames
-    from egonav.prediction.gnm_sim import gnm_sim_predictor, load_gnm_sim
+    from egonav.prediction.gnm_runtime import gnm_sim_predictor
+    from egonav.prediction.gnm_sim import load_gnm_sim
 
     ckpt, weights = tmp_path / "gnm.pt", tmp_path / "gnm_sim.safetensors"
     runner = CliRunner()
@@ -215,7 +216,8 @@ def test_onnx_export_of_gnm_sim_keeps_its_metres_per_unit(tmp_path):
     from egonav.geometry import Pose2D
     from egonav.prediction import PredictionConfig
     from egonav.prediction.base import SubgoalQuery
-    from egonav.prediction.gnm_sim import gnm_sim_predictor, load_gnm_sim
+    from egonav.prediction.gnm_runtime import gnm_sim_predictor
+    from egonav.prediction.gnm_sim import load_gnm_sim
     from egonav.prediction.onnx_gnm import onnx_predictor
 
     out = tmp_path / "gnm_sim.onnx"

@@ -18,9 +18,9 @@ PREDICTORS = Registry("waypoint predictor", "factory(config: PredictionConfig, c
 
 PREDICTORS.register("map-poses", "egonav.prediction.map_poses:map_pose_predictor",
                     doc="weight-free: the subgoal node's pose in the matched node's frame, visual compass")
-PREDICTORS.register("gnm-sim", "egonav.prediction.gnm_sim:gnm_sim_predictor",
+PREDICTORS.register("gnm-sim", "egonav.prediction.gnm_runtime:gnm_sim_predictor",
                     doc="the shipped simulator-trained GNM (checkpoint: another gnm-sim file, optional)")
-PREDICTORS.register("gnm", "egonav.prediction.gnm:gnm_predictor", doc="GNM from an official or own .pth",
+PREDICTORS.register("gnm", "egonav.prediction.gnm_runtime:gnm_predictor", doc="GNM from an official or own .pth",
                     needs_checkpoint=True)
 PREDICTORS.register("gnm-onnx", "egonav.prediction.onnx_gnm:onnx_predictor", doc="GNM exported to ONNX "
                     "(onnxruntime)", needs_checkpoint=True)

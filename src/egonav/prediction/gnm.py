@@ -25,7 +25,7 @@ from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_loa
 from egonav.prediction import PredictionConfig
 from egonav.prediction.base import SubgoalQuery, WaypointPrediction
 
-__all__ = ["GNM", "GnmPredictor", "gnm_predictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner"]
+__all__ = ["GNM", "GnmPredictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner"]
 
 IMAGE_SIZE = (85, 64)  # (width, height)
 GOAL_CACHE_SIZE = 8  # preprocessed subgoal images kept (the route's next few views)
@@ -243,17 +243,3 @@ class GnmPredictor:
             yaw = np.arctan2(np.diff(np.r_[0.0, xy[:, 1]]), np.diff(np.r_[0.0, xy[:, 0]]))
         waypoints = np.column_stack([xy, yaw])
         return WaypointPrediction(waypoints[self.config.waypoint_index], waypoints, float(np.asarray(dist).ravel()[0]))
-
-
-def gnm_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
-    """Registry factory of ``gnm``: the checkpoint ``config.checkpoint`` on ``config.runtime`` (onnxruntime: an
-    export cached by the checkpoint's hash; torch: on the CPU). ``camera`` is unused."""
-    from egonav.runtime import choose_runtime
-
-    if choose_runtime(config.runtime, "gnm") == "onnxruntime":
-        from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
-
-        path = cached_gnm_export(config.checkpoint, f"gnm-context{config.context_size}",
-                                 lambda: (load_gnm(config.checkpoint, config), None))
-        return onnx_predictor(config, name=f"gnm:{Path(config.checkpoint).name}", path=path)
-    return GnmPredictor.from_checkpoint(config.checkpoint, config)

@@ -8,7 +8,6 @@ was made is in docs/prediction.md; ``egonav export gnm-sim`` writes such a file 
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 from importlib import resources
@@ -17,7 +16,7 @@ from pathlib import Path
 from egonav.files import atomic_path
 from egonav.prediction import PredictionConfig
 
-__all__ = ["SHIPPED_WEIGHTS", "gnm_sim_predictor", "load_any_gnm", "load_gnm_sim", "write_gnm_sim"]
+__all__ = ["SHIPPED_WEIGHTS", "load_any_gnm", "load_gnm_sim", "write_gnm_sim"]
 
 SHIPPED_WEIGHTS = Path(str(resources.files("egonav.prediction") / "weights" / "gnm_sim.safetensors"))
 
@@ -59,28 +58,6 @@ def load_gnm_sim(path: str | Path | None = None, config: PredictionConfig | None
     strict_load(model, {k: (v.float() if v.is_floating_point() else v) for k, v in state.items()},
                 "GNM(context 5, 5 waypoints with angles)")
     return model.eval(), meta
-
-
-def gnm_sim_predictor(config: PredictionConfig | None = None, camera=None):
-    """A GnmPredictor on the simulator-trained weights (``config.checkpoint``, or the shipped ones when it is
-    empty), metres per unit = the training data's spacing, run on ``config.runtime`` (onnxruntime: an
-    export cached by the weights' hash). ``camera`` is unused (the registry's signature)."""
-    from egonav.prediction.gnm import GnmPredictor, torch_runner
-    from egonav.runtime import choose_runtime
-
-    config = config or PredictionConfig()
-    weights = Path(config.checkpoint) if config.checkpoint else SHIPPED_WEIGHTS
-    if choose_runtime(config.runtime, "gnm-sim") == "onnxruntime":
-        from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
-
-        def load():
-            model, meta = load_gnm_sim(weights, config)
-            return model, float(meta["metric_waypoint_spacing"])
-
-        return onnx_predictor(config, name="gnm-sim", path=cached_gnm_export(weights, "gnm-sim", load))
-    model, meta = load_gnm_sim(weights, config)
-    config = dataclasses.replace(config, metres_per_unit=float(meta["metric_waypoint_spacing"]))
-    return GnmPredictor(torch_runner(model), config, name="gnm-sim")
 
 
 def load_any_gnm(checkpoint: str | Path) -> tuple[object, float | None]:

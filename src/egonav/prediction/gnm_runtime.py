@@ -1,0 +1,46 @@
+"""The GNM predictors (``gnm``, ``gnm-sim``) on the runtime ``prediction.runtime`` picks.
+
+onnxruntime runs an export of the weights made once and cached by their hash (:mod:`egonav.runtime`);
+torch runs the model itself. Both give the same waypoints within 1e-4 normalised units.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from egonav.prediction import PredictionConfig
+from egonav.prediction.gnm import GnmPredictor, load_gnm, torch_runner
+from egonav.prediction.gnm_sim import SHIPPED_WEIGHTS, load_gnm_sim
+from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
+from egonav.runtime import choose_runtime
+
+__all__ = ["gnm_predictor", "gnm_sim_predictor"]
+
+
+def gnm_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``gnm``: the checkpoint ``config.checkpoint`` (an official ``.pth`` or a state_dict)
+    on ``config.runtime`` (torch: on the CPU). ``camera`` is unused (the registry's signature)."""
+    if choose_runtime(config.runtime, "gnm") == "onnxruntime":
+        path = cached_gnm_export(config.checkpoint, f"gnm-context{config.context_size}",
+                                 lambda: (load_gnm(config.checkpoint, config), None))
+        return onnx_predictor(config, name=f"gnm:{Path(config.checkpoint).name}", path=path)
+    return GnmPredictor.from_checkpoint(config.checkpoint, config)
+
+
+def gnm_sim_predictor(config: PredictionConfig | None = None, camera=None) -> GnmPredictor:
+    """Registry factory of ``gnm-sim``: the simulator-trained weights (``config.checkpoint``, or the shipped ones
+    when it is empty) on ``config.runtime``, metres per unit = the training data's waypoint spacing.
+    ``camera`` is unused (the registry's signature)."""
+    config = config or PredictionConfig()
+    weights = Path(config.checkpoint) if config.checkpoint else SHIPPED_WEIGHTS
+    if choose_runtime(config.runtime, "gnm-sim") == "onnxruntime":
+
+        def load():
+            model, meta = load_gnm_sim(weights, config)
+            return model, float(meta["metric_waypoint_spacing"])
+
+        return onnx_predictor(config, name="gnm-sim", path=cached_gnm_export(weights, "gnm-sim", load))
+    model, meta = load_gnm_sim(weights, config)
+    config = dataclasses.replace(config, metres_per_unit=float(meta["metric_waypoint_spacing"]))
+    return GnmPredictor(torch_runner(model), config, name="gnm-sim")
