@@ -303,7 +303,8 @@ def _init_worker(threads: int) -> None:
 def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path, *, workers: int = 1,
                   threads: int = 1, resume: bool = False, progress: bool = True) -> list[dict]:
     """Run every episode not yet in ``out_file`` (with ``resume``), appending each result as it finishes;
-    ``workers`` processes of ``threads`` inference threads each."""
+    ``workers`` processes of ``threads`` inference threads each (this process, which builds every
+    configuration once to check it and runs the episodes itself when ``workers`` is 1, takes the same)."""
     out_file.parent.mkdir(parents=True, exist_ok=True)
     done = {episode_key(r) for r in read_results(out_file)} if resume else set()
     if not resume and out_file.exists():

@@ -23,7 +23,8 @@ from egonav.vpr.base import check_images
 if TYPE_CHECKING:
     from egonav.vpr import VprConfig
 
-__all__ = ["MixVPR", "MixVprAggregator", "MixVprBackend", "ResNet50Trunk", "mixvpr_backend"]
+__all__ = ["MixVPR", "MixVprAggregator", "MixVprBackend", "ResNet50Trunk", "descriptor_size", "export_mixvpr_onnx", "load_mixvpr",
+           "mixvpr_backend"]
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
