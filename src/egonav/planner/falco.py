@@ -94,10 +94,10 @@ def obstacle_cloud(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount,
     down = rz < 0
     if down.any():
         origin = mount.base_t_optical().astype(np.float32)
-        reach_floor = -origin[2] / rz[down]
-        _mark_voxels(occupied, reach_floor * rx[down] + origin[0], reach_floor * ry[down] + origin[1],
-                     np.full(int(down.sum()), 0.5 * (config.min_height_m + config.max_height_m), np.float32),
-                     config, nxy, nz)
+        to_floor = -origin[2] / rz[down]  # metres of planar depth at which the ray meets the floor
+        mid_band = np.full(int(down.sum()), 0.5 * (config.min_height_m + config.max_height_m), np.float32)
+        _mark_voxels(occupied, to_floor * rx[down] + origin[0], to_floor * ry[down] + origin[1], mid_band, config,
+                     nxy, nz)
     keys = np.flatnonzero(occupied)
     voxels = np.stack([keys // (nxy * nz), (keys // nz) % nxy, keys % nz], axis=1).astype(np.float32)
     return (voxels + 0.5) * config.cell_m + np.array([-reach, -reach, config.min_height_m], dtype=np.float32)
