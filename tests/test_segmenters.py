@@ -52,13 +52,18 @@ def test_least_squares_plane_hand_values():
 
 
 def test_point_components_are_the_back_projected_points():
-    from egonav.geometry import depth_to_points_base, point_components
+    import math
 
-    depth = np.random.default_rng(1).uniform(0.5, 4.0, (48, 64)).astype(np.float32)
-    depth[3, 5] = np.nan
-    points = depth_to_points_base(depth, CAMERA, MOUNT)
-    for k, component in enumerate(point_components(depth, CAMERA, MOUNT)):
-        np.testing.assert_array_equal(component, points[..., k])
+    from egonav.geometry import point_components
+
+    camera = PinholeCamera.from_fov(65, 49, 90.0)  # odd size: a pixel sits on the optical axis
+    depth = np.full((49, 65), np.nan, np.float32)
+    depth[24, 32] = 2.0
+    x, y, z = point_components(depth, camera, MOUNT)  # 0.88 m up, pitched 20° down
+    pitch = math.radians(20.0)
+    np.testing.assert_allclose([x[24, 32], y[24, 32], z[24, 32]],
+                               [2.0 * math.cos(pitch), 0.0, 0.88 - 2.0 * math.sin(pitch)], atol=1e-6)
+    assert np.isnan(x[0, 0]) and np.isnan(z[0, 0]) and x.shape == y.shape == (49, 65)
 
 
 @pytest.mark.parametrize("what", ["all NaN", "no floor"])

@@ -210,7 +210,7 @@ def ray_components(camera: PinholeCamera, mount: CameraMount) -> tuple[np.ndarra
 
 def point_components(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount) -> tuple[np.ndarray, ...]:
     """The base-frame points of a depth image as three H×W float32 arrays (x forward, y left, z up; metres;
-    NaN where depth is NaN): :func:`depth_to_points_base` by component, for per-pixel arithmetic."""
+    NaN where depth is NaN): the points of :func:`depth_to_points_base` by component, for per-pixel arithmetic."""
     depth = np.asarray(depth, dtype=np.float32)
     if depth.shape != (camera.height, camera.width):
         raise ValueError(f"depth has shape {depth.shape}, camera expects ({camera.height}, {camera.width})")
@@ -229,12 +229,7 @@ def depth_to_points_base(depth: np.ndarray, camera: PinholeCamera, mount: Camera
     Returns:
         H×W×3 float32 points (x forward, y left, z up, metres); NaN where depth is invalid.
     """
-    depth = np.asarray(depth)
-    if depth.shape != (camera.height, camera.width):
-        raise ValueError(f"depth has shape {depth.shape}, camera expects ({camera.height}, {camera.width})")
-    rays = pixel_rays_base(camera, mount)
-    points = depth.astype(np.float32, copy=False).reshape(-1, 1) * rays + mount.base_t_optical().astype(np.float32)
-    return points.reshape(camera.height, camera.width, 3)
+    return np.stack(point_components(depth, camera, mount), axis=-1)
 
 
 @dataclass(frozen=True)
