@@ -29,7 +29,7 @@ def fail(message: str) -> None:
 
 
 def _message(err: BaseException) -> str:
-    if isinstance(err, ImportError) and not isinstance(err, BackendUnavailableError):
+    if isinstance(err, ImportError) and not isinstance(err, BackendUnavailableError) and "pip install" not in str(err):
         return f"{err}; this needs an optional extra: pip install 'egonav[torch,onnx,sim,viz]'"
     if isinstance(err, OSError) and err.filename is not None:
         return f"{err.filename}: {err.strerror or err}"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import click
@@ -10,6 +11,7 @@ import numpy as np
 from egonav.cli._common import family_option, path_option
 from egonav.files import require_writable
 from egonav.topomap import MapBuildConfig, TopoMap, build_topomap, load_topomap, read_recording, save_topomap
+from egonav.topomap.bags import DEFAULT_DEPTH_TOLERANCE_S
 from egonav.topomap.recording import DEFAULT_MAX_STEP_M
 
 __all__ = ["map_group", "vpr_group"]
@@ -21,11 +23,22 @@ def map_group() -> None:
 
 
 @map_group.command("build")
-@path_option("--images", "images_dir", required=True, file_okay=False, help="Folder of RGB images.")
-@path_option("--poses", "poses_csv", required=True, dir_okay=False,
+@path_option("--images", "images_dir", default=None, file_okay=False, help="Folder of RGB images (with --poses).")
+@path_option("--poses", "poses_csv", default=None, dir_okay=False,
              help="CSV with columns image,timestamp,x,y,yaw[,depth][,sequence] (metres, radians).")
 @path_option("--depth", "depth_dir", default=None, file_okay=False,
              help="Folder of depth images (16-bit PNG in mm, or .npy in metres).")
+@path_option("--bag", "bags", multiple=True,
+             help="A ROS 1 .bag file or ROS 2 bag folder (sqlite3 or mcap); repeat for several drives.")
+@click.option("--colour-topic", default=None, help="Bag: colour image topic (detected when there is one).")
+@click.option("--depth-topic", default=None, help="Bag: depth image topic registered to the colour camera.")
+@click.option("--camera-info-topic", default=None, help="Bag: camera info topic (intrinsics stored in the map).")
+@click.option("--odometry-topic", default=None, help="Bag: nav_msgs/Odometry topic of the poses.")
+@click.option("--pose-frame", default=None, help="Bag: poses from TF, of --base-frame in this frame (e.g. map).")
+@click.option("--base-frame", default=None, help="Bag: the robot's frame in TF (e.g. base_link).")
+@click.option("--depth-tolerance", type=click.FloatRange(min=0.0), default=DEFAULT_DEPTH_TOLERANCE_S,
+              show_default=True, help="Bag: largest stamp difference between a colour frame and its depth (s).")
+@click.option("--no-depth", is_flag=True, help="Bag: build without depth even if the bag has a depth topic.")
 @path_option("--out", "out_dir", required=True, file_okay=False,
              help="Map folder to write (replaced atomically if it exists).")
 @click.option("--node-spacing", type=float, default=MapBuildConfig().node_spacing_m, show_default=True,
@@ -33,27 +46,57 @@ def map_group() -> None:
 @click.option("--merge-radius", type=float, default=MapBuildConfig().merge_radius_m, show_default=True,
               help="Frames this close to an existing node merge into it as another view (m).")
 @click.option("--max-step-m", type=click.FloatRange(min=0.0, min_open=True), default=DEFAULT_MAX_STEP_M,
-              show_default=True, help="Refuse consecutive poses of one drive further apart than this (m).")
-def map_build(images_dir: Path, poses_csv: Path, depth_dir: Path | None, out_dir: Path,
-              node_spacing: float, merge_radius: float, max_step_m: float) -> None:
-    """Build a map from a folder of images and a CSV of poses."""
+              show_default=True, help="Folder recordings: refuse consecutive poses of one drive further apart (m).")
+def map_build(images_dir: Path | None, poses_csv: Path | None, depth_dir: Path | None, bags: tuple[Path, ...],
+              colour_topic: str | None, depth_topic: str | None, camera_info_topic: str | None,
+              odometry_topic: str | None, pose_frame: str | None, base_frame: str | None, depth_tolerance: float,
+              no_depth: bool, out_dir: Path, node_spacing: float, merge_radius: float, max_step_m: float) -> None:
+    """Build a map from a recording: a folder of images with a CSV of poses, or ROS bags."""
+    if bool(bags) == bool(images_dir or poses_csv):
+        raise click.UsageError("give either --images with --poses, or one or more --bag")
+    if not bags and not (images_dir and poses_csv):
+        raise click.UsageError("--images and --poses go together")
     config = MapBuildConfig(node_spacing_m=node_spacing, merge_radius_m=merge_radius)
     require_writable(out_dir)
     from tqdm import tqdm
 
-    sequences = read_recording(images_dir, poses_csv, depth_dir, max_step_m=max_step_m)
-    frames = sum(len(s) for s in sequences)
-    with tqdm(total=frames, unit="frame", desc="building") as bar:
+    if bags:
+        from egonav.topomap.bags import open_bag
 
-        def counted(frames):
-            for frame in frames:
-                yield frame
-                bar.update(1)
-
-        topomap = build_topomap((counted(s) for s in sequences), config)
+        options = dict(colour=colour_topic, depth=depth_topic, camera_info=camera_info_topic, odometry=odometry_topic,
+                       pose_frame=pose_frame, base_frame=base_frame, depth_tolerance_s=depth_tolerance,
+                       no_depth=no_depth)
+        with contextlib.ExitStack() as stack:
+            recordings = [stack.enter_context(open_bag(bag, **options)) for bag in bags]
+            cameras = {r.camera for r in recordings if r.camera is not None}
+            if len(cameras) > 1:
+                raise ValueError(f"the bags were recorded with different cameras: {sorted(map(str, cameras))}")
+            for r in recordings:
+                click.echo(f"{r.path}: colour {r.topics.colour}, depth {r.topics.depth or 'none'}, camera info "
+                           f"{r.topics.camera_info or 'none'}, poses "
+                           f"{r.topics.odometry or f'TF {r.topics.pose_frame} → {r.topics.base_frame}'}")
+            total = sum(r.colour_count for r in recordings)
+            with tqdm(total=total, unit="frame", desc="building") as bar:
+                topomap = build_topomap((_counted(r.frames(), bar) for r in recordings), config,
+                                        camera=next(iter(cameras), None))
+            for r in recordings:
+                click.echo(f"{r.path}: {r.stats.summary()}")
+            frames, drives = sum(r.stats.frames for r in recordings), len(recordings)
+    else:
+        sequences = read_recording(images_dir, poses_csv, depth_dir, max_step_m=max_step_m)
+        frames, drives = sum(len(s) for s in sequences), len(sequences)
+        with tqdm(total=frames, unit="frame", desc="building") as bar:
+            topomap = build_topomap((_counted(s, bar) for s in sequences), config)
     save_topomap(topomap, out_dir)
     click.echo(f"wrote {out_dir}: {topomap.num_nodes} nodes, {len(topomap.views)} views, "
-               f"{topomap.num_edges} edges from {frames} frames in {len(sequences)} sequence(s)")
+               f"{topomap.num_edges} edges from {frames} frames in {drives} sequence(s)")
+
+
+def _counted(frames, bar):
+    """The frames, advancing the progress bar by one for each."""
+    for frame in frames:
+        yield frame
+        bar.update(1)
 
 
 def _summary(map_dir: Path, topomap: TopoMap) -> list[str]:
@@ -62,7 +105,7 @@ def _summary(map_dir: Path, topomap: TopoMap) -> list[str]:
     xy = topomap.poses[:, :2]
     h, w = topomap.views[0].rgb.shape[:2]
     has_depth = sum(v.depth is not None for v in topomap.views)
-    d = topomap.descriptors
+    d, c = topomap.descriptors, topomap.camera
     return [
         f"map:         {map_dir}",
         f"nodes:       {topomap.num_nodes}",
@@ -73,6 +116,7 @@ def _summary(map_dir: Path, topomap: TopoMap) -> list[str]:
         f"components:  {len(sizes)} (sizes {sorted(sizes.tolist(), reverse=True)[:10]})",
         f"extent:      x {xy[:, 0].min():.2f} .. {xy[:, 0].max():.2f} m, y {xy[:, 1].min():.2f} .. {xy[:, 1].max():.2f} m",
         f"descriptors: {'none' if d is None else f'{d.backend}, {d.dim}-d'}",
+        f"camera:      {'not recorded' if c is None else f'{c.width}×{c.height}, fx {c.fx:.2f}, fy {c.fy:.2f}, cx {c.cx:.2f}, cy {c.cy:.2f} px'}",
     ]
 
 
@@ -81,6 +125,23 @@ def _summary(map_dir: Path, topomap: TopoMap) -> list[str]:
 def map_info(map_dir: Path) -> None:
     """Summarise a map: nodes, edges, views, components, extent."""
     click.echo("\n".join(_summary(map_dir, load_topomap(map_dir))))
+
+
+@map_group.command("show")
+@click.argument("map_dir", type=click.Path(path_type=Path))
+@path_option("--out", "out_file", required=True, dir_okay=False, help="PNG to write.")
+@click.option("--thumbnails", type=click.IntRange(min=0, max=12), default=6, show_default=True,
+              help="Views of this many nodes spread over the map.")
+def map_show(map_dir: Path, out_file: Path, thumbnails: int) -> None:
+    """Draw a map: nodes, edges, merged revisits, headings and a few thumbnails."""
+    from egonav.files import atomic_write
+    from egonav.viz.map_plot import save_map_plot
+
+    require_writable(out_file)
+    topomap = load_topomap(map_dir)
+    with atomic_write(out_file) as f:
+        save_map_plot(f, topomap, thumbnails=thumbnails)
+    click.echo(f"wrote {out_file}")
 
 
 def _descriptor_options(f):

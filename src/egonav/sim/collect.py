@@ -20,7 +20,7 @@ from egonav.sim.robot import RobotConfig
 from egonav.sim.scene import Scene
 from egonav.topomap import Frame, MapBuildConfig, TopoMap, build_topomap
 
-__all__ = ["CollectionConfig", "collect_map", "resample_path", "tour_path"]
+__all__ = ["CollectionConfig", "collect_map", "resample_path", "tour_frames", "tour_path"]
 
 
 @dataclass(frozen=True)
@@ -109,9 +109,9 @@ def tour_poses(path: np.ndarray, config: CollectionConfig) -> np.ndarray:
     return np.column_stack([dense[keep], heading[keep]])
 
 
-def collect_map(scene: Scene, robot: RobotConfig | None = None, config: CollectionConfig | None = None, *,
-                lighting: Lighting | None = None, renderer: MujocoRenderer | None = None) -> TopoMap:
-    """Drive the mapping tour, render RGB-D at every node spacing, and build the TopoMap."""
+def tour_frames(scene: Scene, robot: RobotConfig | None = None, config: CollectionConfig | None = None, *,
+                lighting: Lighting | None = None, renderer: MujocoRenderer | None = None) -> list[Frame]:
+    """The mapping tour's frames: RGB-D rendered every node spacing, stamped at the robot's top speed (s)."""
     robot = robot or RobotConfig()
     config = config or CollectionConfig()
     free = FreeSpace.from_scene(scene, robot.radius_m, robot.height_m)
@@ -126,4 +126,12 @@ def collect_map(scene: Scene, robot: RobotConfig | None = None, config: Collecti
     for i, pose in enumerate(poses):
         view = renderer.render(pose, labels=False)
         frames.append(Frame(view.rgb, view.depth, tuple(pose + noise[i]), i * config.node_spacing_m / robot.max_speed_mps))
+    return frames
+
+
+def collect_map(scene: Scene, robot: RobotConfig | None = None, config: CollectionConfig | None = None, *,
+                lighting: Lighting | None = None, renderer: MujocoRenderer | None = None) -> TopoMap:
+    """Drive the mapping tour, render RGB-D at every node spacing, and build the TopoMap."""
+    config = config or CollectionConfig()
+    frames = tour_frames(scene, robot, config, lighting=lighting, renderer=renderer)
     return build_topomap([frames], MapBuildConfig(node_spacing_m=config.node_spacing_m))

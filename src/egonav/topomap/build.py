@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egonav.geometry import PinholeCamera
 from egonav.params import StageConfig, param
 from egonav.topomap.graph import MapView, TopoMap
 
@@ -35,7 +36,8 @@ class Frame:
     timestamp_s: float
 
 
-def build_topomap(sequences: Iterable[Iterable[Frame]], config: MapBuildConfig | None = None) -> TopoMap:
+def build_topomap(sequences: Iterable[Iterable[Frame]], config: MapBuildConfig | None = None, *,
+                  camera: PinholeCamera | None = None) -> TopoMap:
     """Turn recorded sequences into one map. A frame is a :class:`Frame` or anything with its attributes
     (a :class:`~egonav.topomap.recording.RecordedFrame` decodes its images on access): ``rgb`` and ``depth``
     are read only for the frames kept, so sequences may be streams of any length.
@@ -44,7 +46,8 @@ def build_topomap(sequences: Iterable[Iterable[Frame]], config: MapBuildConfig |
     ``node_spacing_m`` (the first frame is always kept). A kept frame within ``merge_radius_m`` of an
     existing node (any sequence, any heading) is merged into that node as another view, so a revisit
     joins the graph; otherwise it becomes a new node. Consecutive kept frames of a sequence are joined by
-    an edge. A merged node keeps the pose of its first view.
+    an edge. A merged node keeps the pose of its first view. ``camera``: the recording camera's
+    intrinsics, stored with the map where known.
     """
     config = config or MapBuildConfig()
     if config.merge_radius_m >= config.node_spacing_m:
@@ -85,7 +88,7 @@ def build_topomap(sequences: Iterable[Iterable[Frame]], config: MapBuildConfig |
     if not poses:
         raise ValueError("no frames were given: a map needs at least one recorded frame")
     edge_array = np.array(sorted(edges), dtype=np.int64).reshape(-1, 2)
-    return TopoMap(np.array(poses), tuple(views), np.array(view_node, dtype=np.int64), edge_array)
+    return TopoMap(np.array(poses), tuple(views), np.array(view_node, dtype=np.int64), edge_array, camera=camera)
 
 
 def _nearest_node_within(poses: list[np.ndarray], xy: np.ndarray, radius: float) -> int | None:

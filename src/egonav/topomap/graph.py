@@ -8,6 +8,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components, dijkstra
 
+from egonav.geometry import PinholeCamera
+
 __all__ = ["DescriptorSet", "MapView", "NodeNotInMapError", "TopoMap", "UnreachableGoalError"]
 
 
@@ -77,6 +79,8 @@ class TopoMap:
         view_node: (V,) int64.
         edges: (E, 2) int64 node index pairs, each unordered pair once, no self-loops.
         descriptors: one row per view, or None before ``egonav map describe``.
+        camera: the intrinsics of the recording camera where the recording gave them (a bag's
+            ``CameraInfo``), else None.
     """
 
     poses: np.ndarray
@@ -84,6 +88,7 @@ class TopoMap:
     view_node: np.ndarray
     edges: np.ndarray
     descriptors: DescriptorSet | None = None
+    camera: PinholeCamera | None = None
     _adjacency: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -103,6 +108,10 @@ class TopoMap:
             raise ValueError(f"an edge joins a node outside 0..{n - 1}")
         if np.any(self.edges[:, 0] == self.edges[:, 1]):
             raise ValueError("an edge joins a node to itself")
+        if self.camera is not None and len(self.views):
+            h, w = self.views[0].rgb.shape[:2]
+            if (self.camera.height, self.camera.width) != (h, w):
+                raise ValueError(f"camera is {self.camera.width}×{self.camera.height}, the views are {w}×{h}")
         if self.descriptors is not None and self.descriptors.vectors.shape[0] != len(self.views):
             raise ValueError(
                 f"{self.descriptors.vectors.shape[0]} descriptors for {len(self.views)} views"
@@ -129,7 +138,7 @@ class TopoMap:
 
     def with_descriptors(self, descriptors: DescriptorSet) -> TopoMap:
         """The same map with a descriptor per view."""
-        return TopoMap(self.poses, self.views, self.view_node, self.edges, descriptors)
+        return TopoMap(self.poses, self.views, self.view_node, self.edges, descriptors, self.camera)
 
     def _check_node(self, node: int) -> None:
         if not (isinstance(node, (int, np.integer)) and 0 <= node < self.num_nodes):

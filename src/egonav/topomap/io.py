@@ -3,7 +3,8 @@
 Layout of ``MAPDIR`` (format version 1)::
 
     map.json          {"format": "egonav-topomap", "version": 1, "num_nodes", "num_views", "num_edges",
-                       "descriptors": null | {"file", "backend", "dim"}}
+                       "descriptors": null | {"file", "backend", "dim"},
+                       "camera": absent | {"width", "height", "fx", "fy", "cx", "cy"} (pixels)}
     nodes.csv         node,x,y,yaw               (metres, radians, world frame)
     views.csv         view,node,sequence,frame,timestamp_s,yaw,rgb,depth
     edges.csv         a,b                        (undirected, a < b)
@@ -18,6 +19,7 @@ mid-write leaves the previous map intact.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import errno
 import json
 import os
@@ -29,6 +31,7 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from egonav.files import atomic_write, remove_debris, temporary_name
+from egonav.geometry import PinholeCamera
 from egonav.topomap.graph import DescriptorSet, MapView, TopoMap
 
 __all__ = [
@@ -172,6 +175,7 @@ def _header(topomap: TopoMap, descriptors: dict | None) -> dict:
         "num_views": len(topomap.views),
         "num_edges": topomap.num_edges,
         "descriptors": descriptors,
+        **({} if topomap.camera is None else {"camera": dataclasses.asdict(topomap.camera)}),
     }
 
 
@@ -341,7 +345,27 @@ def load_topomap(map_dir: str | os.PathLike) -> TopoMap:
         raise MapFormatError(f"{views_path}: nodes without any view: {orphans[:10].tolist()}")
 
     descriptors = _load_descriptors(folder, header.get("descriptors"), nv)
-    return TopoMap(poses, tuple(views), view_node, edges, descriptors)
+    camera = _load_camera(folder, header.get("camera"), image_shape)
+    return TopoMap(poses, tuple(views), view_node, edges, descriptors, camera)
+
+
+def _load_camera(folder: Path, meta: dict | None, image_shape: tuple[int, ...] | None) -> PinholeCamera | None:
+    if meta is None:
+        return None
+    where = folder / "map.json"
+    fields = [f.name for f in dataclasses.fields(PinholeCamera)]
+    if not isinstance(meta, dict) or set(meta) != set(fields):
+        raise MapFormatError(f"{where}: 'camera' must have exactly the fields {fields}, got {meta!r}")
+    if not all(isinstance(meta[k], (int, float)) and np.isfinite(meta[k]) for k in fields):
+        raise MapFormatError(f"{where}: 'camera' values must be finite numbers, got {meta!r}")
+    try:
+        camera = PinholeCamera(int(meta["width"]), int(meta["height"]), *(float(meta[k]) for k in fields[2:]))
+    except ValueError as err:
+        raise MapFormatError(f"{where}: 'camera': {err}") from None
+    if image_shape is not None and (camera.height, camera.width) != tuple(image_shape[:2]):
+        raise MapFormatError(f"{where}: 'camera' is {camera.width}×{camera.height}, the views are "
+                             f"{image_shape[1]}×{image_shape[0]}")
+    return camera
 
 
 def _load_image(folder: Path, name: str, reader, what: str) -> np.ndarray:

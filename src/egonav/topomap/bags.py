@@ -1,0 +1,577 @@
+"""Reading a robot's recording from a ROS bag: ROS 1 ``.bag``, ROS 2 sqlite (``.db3``) and MCAP.
+
+Read with ``rosbags`` (pure Python, ``pip install 'egonav[ros]'``; no ROS install). A recording is
+
+* a colour topic: ``sensor_msgs/Image`` (rgb8, bgr8, rgba8, bgra8, mono8) or ``sensor_msgs/CompressedImage``
+  (JPEG, PNG);
+* optionally a depth topic registered to the colour camera (same size): ``sensor_msgs/Image`` (16UC1 / mono16
+  millimetres, 32FC1 metres) or a ``compressedDepth`` ``sensor_msgs/CompressedImage``; each colour frame takes
+  the depth frame nearest in time within ``depth_tolerance_s`` (colour frames without one are counted and
+  skipped);
+* optionally ``sensor_msgs/CameraInfo``: the intrinsics, stored in the map;
+* poses: ``nav_msgs/Odometry`` (the pose of its child frame), or TF (``tf2_msgs/TFMessage`` on ``/tf`` and
+  ``/tf_static``) between ``pose_frame`` and ``base_frame`` composed over any chain of frames; the pose of a
+  colour frame is interpolated at its stamp (linear in position and yaw; planar: z, roll and pitch are
+  dropped); frames outside the span of the poses are counted and skipped.
+
+Times are header stamps (the bag's receive time where a header stamp is zero). Topics are detected when one
+of a kind is unambiguous, else the error names the candidates and the flag that chooses. Frames are yielded
+in time order as the bag is read, images decoded only for the frames a map keeps: memory stays flat in the
+length of the recording.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+from collections import deque
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from egonav.geometry import PinholeCamera, Pose2D
+from egonav.rosmsg import (
+    MessageError,
+    camera_info_to_camera,
+    compressed_is_depth,
+    compressed_to_depth,
+    compressed_to_rgb,
+    image_is_depth,
+    image_to_depth,
+    image_to_rgb,
+    odometry_to_pose,
+    stamp_seconds,
+    transform_to_pose,
+)
+
+__all__ = ["BagError", "BagFrame", "BagRecording", "BagStats", "BagTopics", "open_bag", "write_bag"]
+
+IMAGE = "sensor_msgs/msg/Image"
+COMPRESSED = "sensor_msgs/msg/CompressedImage"
+CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
+ODOMETRY = "nav_msgs/msg/Odometry"
+TF = "tf2_msgs/msg/TFMessage"
+DEFAULT_DEPTH_TOLERANCE_S = 0.02  # half a frame at 25 Hz
+DEFAULT_POSE_TOLERANCE_S = 0.1  # a frame this far beyond the first or last pose still takes the nearest
+COMPRESSED_DEPTH_HEADER = bytes(12)  # image_transport's compressedDepth config (format, depth quantisation): unused
+REORDER_WINDOW_S = 1.0  # a colour frame with no depth after it while the bag moved on this far has none
+
+
+class BagError(ValueError):
+    """A bag that cannot become a map: unreadable, topics missing or ambiguous, messages malformed."""
+
+
+@dataclass(frozen=True)
+class BagTopics:
+    """The topics a recording is read from (``depth``, ``camera_info``: None when absent; poses from
+    ``odometry``, or from TF between ``pose_frame`` and ``base_frame`` when ``odometry`` is None)."""
+
+    colour: str
+    depth: str | None
+    camera_info: str | None
+    odometry: str | None
+    pose_frame: str = ""
+    base_frame: str = ""
+
+
+@dataclass
+class BagStats:
+    """What reading a bag found: colour frames, how many became map frames, and why the others did not."""
+
+    colour_frames: int = 0
+    frames: int = 0
+    without_depth: int = 0
+    without_pose: int = 0
+
+    def summary(self) -> str:
+        return (f"{self.frames} of {self.colour_frames} colour frames used ({self.without_depth} without depth "
+                f"within the tolerance, {self.without_pose} outside the poses' time span)")
+
+
+@dataclass(frozen=True, eq=False)
+class BagFrame:
+    """One colour frame of a bag with its matched depth and interpolated pose (x, y, yaw; m, rad); ``rgb``
+    and ``depth`` decode their messages on access (the :class:`~egonav.topomap.build.Frame` protocol)."""
+
+    colour_msg: object
+    depth_msg: object | None
+    pose: tuple[float, float, float]
+    timestamp_s: float
+
+    @property
+    def rgb(self) -> np.ndarray:
+        return _decode(self.colour_msg, depth=False)
+
+    @property
+    def depth(self) -> np.ndarray | None:
+        return None if self.depth_msg is None else _decode(self.depth_msg, depth=True)
+
+
+def _decode(msg, *, depth: bool) -> np.ndarray:
+    compressed = msg.__msgtype__ == COMPRESSED
+    if depth:
+        return compressed_to_depth(msg) if compressed else image_to_depth(msg)
+    return compressed_to_rgb(msg) if compressed else image_to_rgb(msg)
+
+
+def _is_depth(msg) -> bool:
+    return compressed_is_depth(msg) if msg.__msgtype__ == COMPRESSED else image_is_depth(msg)
+
+
+def _resolve_path(path: Path) -> Path:
+    """The path rosbags opens: a ``.bag`` file, or a ROS 2 bag folder (given itself or one of its files)."""
+    if not path.exists():
+        raise BagError(f"{path}: no such bag")
+    if path.is_file() and path.suffix == ".bag":
+        return path
+    folder = path if path.is_dir() else path.parent
+    if (folder / "metadata.yaml").is_file():
+        return folder
+    if path.is_file() and path.suffix in (".db3", ".mcap"):
+        raise BagError(f"{path}: a ROS 2 bag file needs the metadata.yaml of its bag folder beside it "
+                       f"(`ros2 bag reindex {folder}` writes one)")
+    raise BagError(f"{path}: not a ROS bag (a ROS 1 .bag file, or a ROS 2 bag folder with metadata.yaml)")
+
+
+@dataclass
+class BagRecording:
+    """An open bag and the topics chosen; iterate :meth:`frames` once. Use as a context manager."""
+
+    path: Path
+    topics: BagTopics
+    camera: PinholeCamera | None
+    colour_count: int
+    depth_tolerance_s: float
+    pose_tolerance_s: float
+    reader: object = field(repr=False)
+    stats: BagStats = field(default_factory=BagStats)
+
+    def __enter__(self) -> BagRecording:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.reader.close()
+
+    def _connections(self, *topics: str | None) -> list:
+        return [c for c in self.reader.connections if c.topic in topics]
+
+    def _messages(self, *topics: str | None) -> Iterator[tuple[str, float, object]]:
+        """(topic, stamp s, message) of the topics in the bag's order; the receive time where a stamp is zero."""
+        for connection, log_time_ns, raw in self.reader.messages(connections=self._connections(*topics)):
+            try:
+                msg = self.reader.deserialize(raw, connection.msgtype)
+            except Exception as err:  # rosbags raises several types for a corrupt message
+                raise BagError(f"{self.path}: topic {connection.topic}: a message cannot be read ({err})") from None
+            header = getattr(msg, "header", None)
+            stamp = stamp_seconds(header.stamp) if header is not None else 0.0
+            yield connection.topic, (stamp if stamp > 0 else log_time_ns * 1e-9), msg
+
+    def poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T,) stamps (s) and (T, 3) planar poses of the base, sorted by time, from odometry or TF."""
+        if self.topics.odometry is not None:
+            samples = []
+            for _, _, msg in self._messages(self.topics.odometry):
+                try:
+                    stamp, pose = odometry_to_pose(msg)
+                except MessageError as err:
+                    raise BagError(f"{self.path}: topic {self.topics.odometry}: {err}") from None
+                samples.append((stamp, pose.x, pose.y, pose.yaw))
+        else:
+            samples = _tf_poses(self, self.topics.pose_frame, self.topics.base_frame)
+        if not samples:
+            source = self.topics.odometry or f"TF {self.topics.pose_frame} → {self.topics.base_frame}"
+            raise BagError(f"{self.path}: no poses on {source}")
+        table = np.array(sorted(samples), dtype=float)
+        table[:, 3] = np.unwrap(table[:, 3])
+        return table[:, 0], table[:, 1:]
+
+    def frames(self) -> Iterator[BagFrame]:
+        """Colour frames with depth and pose, in time order (``stats`` counts them as they go)."""
+        times, poses = self.poses()
+        tolerance = self.depth_tolerance_s
+        pending: deque[tuple[float, object]] = deque()  # colour frames waiting for the depth after them
+        depth: deque[tuple[float, object]] = deque()
+        newest_depth = newest = -math.inf
+        for topic, stamp, msg in self._messages(self.topics.colour, self.topics.depth):
+            newest = max(newest, stamp)
+            if topic == self.topics.colour:
+                pending.append((stamp, msg))
+            else:
+                depth.append((stamp, msg))
+                newest_depth = max(newest_depth, stamp)
+            while pending and (self.topics.depth is None or newest_depth > pending[0][0] + tolerance
+                               or newest > pending[0][0] + tolerance + REORDER_WINDOW_S):
+                colour_stamp, colour_msg = pending.popleft()
+                frame = self._frame(colour_stamp, colour_msg, depth, times, poses)
+                while depth and depth[0][0] < colour_stamp - tolerance:  # too old for any later colour frame
+                    depth.popleft()
+                if frame is not None:
+                    yield frame
+        for colour_stamp, colour_msg in pending:
+            frame = self._frame(colour_stamp, colour_msg, depth, times, poses)
+            if frame is not None:
+                yield frame
+
+    def _frame(self, stamp: float, colour_msg, depth: deque, times: np.ndarray, poses: np.ndarray) -> BagFrame | None:
+        self.stats.colour_frames += 1
+        depth_msg = None
+        if self.topics.depth is not None:
+            depth_msg = _nearest(depth, stamp, self.depth_tolerance_s)
+            if depth_msg is None:
+                self.stats.without_depth += 1
+                return None
+        pose = _interpolate(times, poses, stamp, self.pose_tolerance_s)
+        if pose is None:
+            self.stats.without_pose += 1
+            return None
+        self.stats.frames += 1
+        return BagFrame(colour_msg, depth_msg, pose, stamp)
+
+
+def _nearest(queue: deque, stamp: float, tolerance: float):
+    """The message of ``queue`` ((stamp, msg), in time order) nearest ``stamp`` within ``tolerance``, else None."""
+    if not queue:
+        return None
+    stamps = np.fromiter((s for s, _ in queue), float, len(queue))
+    best = int(np.argmin(np.abs(stamps - stamp)))
+    return queue[best][1] if abs(stamps[best] - stamp) <= tolerance else None
+
+
+def _interpolate(times: np.ndarray, poses: np.ndarray, stamp: float, tolerance: float):
+    """The pose at ``stamp`` (linear between the samples around it; the end sample within ``tolerance``
+    beyond the span), or None outside."""
+    if stamp < times[0] - tolerance or stamp > times[-1] + tolerance:
+        return None
+    x, y, yaw = (float(np.interp(stamp, times, poses[:, k])) for k in range(3))
+    return x, y, math.atan2(math.sin(yaw), math.cos(yaw))
+
+
+def _tf_poses(recording: BagRecording, pose_frame: str, base_frame: str) -> list[tuple[float, float, float, float]]:
+    """Samples (t, x, y, yaw) of ``base_frame`` in ``pose_frame``, at the stamps of the chain's moving link,
+    composed from the TF tree (static links once, moving links interpolated at those stamps)."""
+    links: dict[tuple[str, str], list[tuple[float, Pose2D]]] = {}
+    static: set[tuple[str, str]] = set()
+    for topic in ("/tf", "/tf_static"):
+        for _, _, msg in recording._messages(topic):
+            for t in msg.transforms:
+                key = (t.header.frame_id.lstrip("/"), t.child_frame_id.lstrip("/"))
+                try:
+                    pose = transform_to_pose(t.transform)
+                except MessageError as err:
+                    raise BagError(f"{recording.path}: {topic} {key[0]} → {key[1]}: {err}") from None
+                links.setdefault(key, []).append((stamp_seconds(t.header.stamp), pose))
+                if topic == "/tf_static":
+                    static.add(key)
+    chain = _chain(links, pose_frame, base_frame)
+    if chain is None:
+        known = sorted({f for key in links for f in key})
+        raise BagError(f"{recording.path}: TF has no chain of frames from {pose_frame!r} to {base_frame!r} "
+                       f"(frames in the bag: {known})")
+    moving = [key for key, _ in chain if key not in static]
+    if not moving:
+        stamps = [links[chain[0][0]][0][0]]
+    else:
+        stamps = sorted({s for s, _ in links[moving[0]]})
+    series = {key: _series(links[key]) for key, _ in chain}
+    samples = []
+    for stamp in stamps:
+        pose = Pose2D.identity()
+        for key, forward in chain:
+            link = _interpolate(*series[key], stamp, 0.0) if key not in static else tuple(series[key][1][0])
+            if link is None:
+                break
+            step = Pose2D(*link)
+            pose = pose @ (step if forward else step.inverse())
+        else:
+            samples.append((stamp, pose.x, pose.y, pose.yaw))
+    return samples
+
+
+def _series(samples: list[tuple[float, Pose2D]]) -> tuple[np.ndarray, np.ndarray]:
+    ordered = sorted(samples, key=lambda s: s[0])
+    table = np.array([[p.x, p.y, p.yaw] for _, p in ordered])
+    table[:, 2] = np.unwrap(table[:, 2])
+    return np.array([s for s, _ in ordered]), table
+
+
+def _chain(links: dict, start: str, goal: str) -> list[tuple[tuple[str, str], bool]] | None:
+    """The TF links from ``start`` to ``goal`` (breadth-first), each with whether it is walked parent → child."""
+    neighbours: dict[str, list[tuple[str, tuple[str, str], bool]]] = {}
+    for parent, child in links:
+        neighbours.setdefault(parent, []).append((child, (parent, child), True))
+        neighbours.setdefault(child, []).append((parent, (parent, child), False))
+    previous: dict[str, tuple[str, tuple[str, str], bool] | None] = {start: None}
+    queue = deque([start])
+    while queue:
+        frame = queue.popleft()
+        if frame == goal:
+            path = []
+            while previous[frame] is not None:
+                before, key, forward = previous[frame]
+                path.append((key, forward))
+                frame = before
+            return path[::-1]
+        for nxt, key, forward in neighbours.get(frame, []):
+            if nxt not in previous:
+                previous[nxt] = (frame, key, forward)
+                queue.append(nxt)
+    return None
+
+
+def _first_message(reader, connection):
+    for conn, _, raw in reader.messages(connections=[connection]):
+        return reader.deserialize(raw, conn.msgtype)
+    return None
+
+
+def _choose(kind: str, candidates: list[str], given: str | None, flag: str, path: Path, *, required: bool) -> str | None:
+    if given is not None:
+        if given not in candidates:
+            raise BagError(f"{path}: {flag} {given}: no {kind} topic of that name (candidates: {candidates or 'none'})")
+        return given
+    if len(candidates) == 1:
+        return candidates[0]
+    if not candidates:
+        if required:
+            raise BagError(f"{path}: no {kind} topic in the bag")
+        return None
+    raise BagError(f"{path}: {len(candidates)} {kind} topics, choose one with {flag}: {', '.join(candidates)}")
+
+
+def open_bag(path: str | Path, *, colour: str | None = None, depth: str | None = None,
+             camera_info: str | None = None, odometry: str | None = None, pose_frame: str | None = None,
+             base_frame: str | None = None, depth_tolerance_s: float = DEFAULT_DEPTH_TOLERANCE_S,
+             pose_tolerance_s: float = DEFAULT_POSE_TOLERANCE_S, no_depth: bool = False) -> BagRecording:
+    """Open a bag and choose its topics (given ones checked, the others detected when unambiguous).
+
+    Poses come from TF when ``pose_frame`` and ``base_frame`` are given, else from the odometry topic.
+    ``no_depth``: build without depth even if the bag has a depth topic.
+
+    Raises:
+        BagError: the bag cannot be read; a topic is missing, of the wrong type, or ambiguous (naming the
+            candidates and the flag that chooses); camera info of another size than the images.
+        ImportError: rosbags is not installed (naming the extra to install).
+    """
+    try:
+        from rosbags.highlevel import AnyReader
+    except ImportError:
+        raise ImportError("reading ROS bags needs rosbags: pip install 'egonav[ros]'") from None
+    path = Path(path)
+    reader = AnyReader([_resolve_path(path)])
+    try:
+        reader.open()
+    except Exception as err:  # rosbags' reader errors have no common base
+        raise BagError(f"{path}: cannot be read as a ROS bag ({err})") from None
+    try:
+        return _choose_topics(reader, path, colour, depth, camera_info, odometry, pose_frame, base_frame,
+                              depth_tolerance_s, pose_tolerance_s, no_depth)
+    except BaseException:
+        reader.close()
+        raise
+
+
+def _choose_topics(reader, path, colour, depth, camera_info, odometry, pose_frame, base_frame, depth_tolerance_s,
+                   pose_tolerance_s, no_depth) -> BagRecording:
+    by_type: dict[str, list] = {}
+    for connection in reader.connections:
+        by_type.setdefault(connection.msgtype, []).append(connection)
+    colour_topics, depth_topics = [], []
+    for connection in by_type.get(IMAGE, []) + by_type.get(COMPRESSED, []):
+        first = _first_message(reader, connection)
+        if first is not None:
+            (depth_topics if _is_depth(first) else colour_topics).append(connection.topic)
+    colour_topic = _choose("colour image", colour_topics, colour, "--colour-topic", path, required=True)
+    depth_topic = None if no_depth else _choose("depth image", depth_topics, depth, "--depth-topic", path,
+                                                required=False)
+    info_topics = sorted({c.topic for c in by_type.get(CAMERA_INFO, [])})
+    namespace = colour_topic.rsplit("/", 1)[0]
+    if camera_info is None and len(info_topics) > 1:  # the info beside the colour image, as drivers publish it
+        info_topics = [t for t in info_topics if t.rsplit("/", 1)[0] == namespace] or info_topics
+    info_topic = _choose("camera info", info_topics, camera_info, "--camera-info-topic", path, required=False)
+    use_tf = pose_frame is not None or base_frame is not None
+    if use_tf:
+        if not (pose_frame and base_frame):
+            raise BagError(f"{path}: poses from TF need both --pose-frame and --base-frame")
+        if TF not in by_type:
+            raise BagError(f"{path}: --pose-frame/--base-frame given, but the bag has no TF messages")
+        odometry_topic = None
+    else:
+        odometry_topics = sorted({c.topic for c in by_type.get(ODOMETRY, [])})
+        if not odometry_topics and odometry is None:
+            raise BagError(f"{path}: no nav_msgs/Odometry topic; give the TF frames of the poses with "
+                           "--pose-frame and --base-frame")
+        odometry_topic = _choose("odometry", odometry_topics, odometry, "--odometry-topic", path, required=True)
+    camera = None
+    if info_topic is not None:
+        info = _first_message(reader, next(c for c in by_type[CAMERA_INFO] if c.topic == info_topic))
+        try:
+            camera = camera_info_to_camera(info)
+        except MessageError as err:
+            raise BagError(f"{path}: topic {info_topic}: {err}") from None
+    first_colour = _first_message(reader, next(c for c in reader.connections if c.topic == colour_topic))
+    try:
+        height, width = _decode(first_colour, depth=False).shape[:2]
+    except MessageError as err:
+        raise BagError(f"{path}: topic {colour_topic}: {err}") from None
+    if camera is not None and (camera.width, camera.height) != (width, height):
+        raise BagError(f"{path}: camera info {info_topic} is {camera.width}×{camera.height}, the images of "
+                       f"{colour_topic} are {width}×{height}")
+    if depth_topic is not None:
+        first_depth = _first_message(reader, next(c for c in reader.connections if c.topic == depth_topic))
+        depth_shape = _decode(first_depth, depth=True).shape
+        if depth_shape != (height, width):
+            raise BagError(f"{path}: depth {depth_topic} is {depth_shape[1]}×{depth_shape[0]}, colour {colour_topic} is "
+                           f"{width}×{height}: the depth must be registered to the colour camera (an aligned "
+                           "depth topic), or build without it (--no-depth)")
+    count = sum(c.msgcount for c in reader.connections if c.topic == colour_topic)
+    topics = BagTopics(colour_topic, depth_topic, info_topic, odometry_topic, pose_frame or "", base_frame or "")
+    return BagRecording(path, topics, camera, count, depth_tolerance_s, pose_tolerance_s, reader)
+
+
+# ------------------------------------------------------------------------------------------ writing
+STORAGES = ("ros1", "sqlite3", "mcap")
+POSE_SOURCES = ("odometry", "tf")
+COLOUR_TOPIC = "/camera/color/image_raw"
+DEPTH_TOPIC = "/camera/aligned_depth_to_color/image_raw"
+INFO_TOPIC = "/camera/color/camera_info"
+ODOMETRY_TOPIC = "/odom"
+
+
+def _typestore(storage: str):
+    """rosbags' message types of ROS 1 Noetic (with tf2_msgs/TFMessage, which its store lacks) or ROS 2 Humble."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    if storage != "ros1":
+        return get_typestore(Stores.ROS2_HUMBLE)
+    typestore = get_typestore(Stores.ROS1_NOETIC)
+    typestore.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms", TF))
+    return typestore
+
+
+def _compressed(types, data: bytes, fmt: str, stamp_s: float, frame_id: str):
+    from egonav.rosmsg import header_message
+
+    return types(COMPRESSED)(header=header_message(types, stamp_s, frame_id), format=fmt,
+                             data=np.frombuffer(data, np.uint8))
+
+
+def _encoded(image, fmt: str, **options) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.fromarray(image).save(buffer, format=fmt, **options)
+    return buffer.getvalue()
+
+
+def write_bag(path: str | Path, frames, camera: PinholeCamera, *, storage: str = "ros1",
+              pose_source: str = "odometry", compressed: bool = False, depth_encoding: str = "16UC1",
+              odometry_per_frame: int = 4, depth_delay_s: float = 0.005) -> Path:
+    """Write frames (``rgb``, ``depth``, ``pose``, ``timestamp_s``; one drive) as a ROS bag a robot would record.
+
+    ``storage``: ``ros1`` (a ``.bag`` file), ``sqlite3`` or ``mcap`` (ROS 2 bag folders). Colour as rgb8 on
+    ``/camera/color/image_raw`` (``compressed``: JPEG on ``…/compressed``), depth registered to it as
+    ``depth_encoding`` (16UC1 mm or 32FC1 m; ``compressed``: compressedDepth PNG) stamped ``depth_delay_s``
+    after the colour, camera info with every frame, and poses as ``nav_msgs/Odometry`` on ``/odom`` or as
+    TF ``map → odom → base_link`` (``pose_source``), ``odometry_per_frame`` samples per frame interval,
+    linear between the frames' poses. Written beside the target and moved into place when complete.
+
+    Raises:
+        ValueError: an unknown storage, pose source or encoding; fewer than two frames.
+        FileExistsError: ``path`` exists.
+    """
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+
+    from egonav.files import temporary_name
+    from egonav.rosmsg import (
+        camera_info_message,
+        depth_to_image,
+        odometry_message,
+        rgb_to_image,
+        transform_stamped_message,
+    )
+
+    if storage not in STORAGES or pose_source not in POSE_SOURCES:
+        raise ValueError(f"storage must be one of {STORAGES} and pose_source one of {POSE_SOURCES}, "
+                         f"got {storage!r}, {pose_source!r}")
+    frames = list(frames)
+    if len(frames) < 2:
+        raise ValueError("a bag needs at least two frames")
+    target = Path(path)
+    if target.exists():
+        raise FileExistsError(f"{target} exists; a bag is never overwritten")
+    staging_dir = target.with_name(temporary_name(f".{target.name}.writing-"))
+    staging_dir.mkdir(parents=True)
+    staging = staging_dir / target.name  # the bag's own files are named after it
+    typestore = _typestore(storage)
+
+    def types(name: str) -> type:
+        return typestore.types[name]
+
+    serialise = typestore.serialize_ros1 if storage == "ros1" else typestore.serialize_cdr
+    try:
+        writer = Writer1(staging) if storage == "ros1" else Writer2(
+            staging, version=9, storage_plugin=StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP)
+        with writer:
+            def topic(name: str, msgtype: str):
+                connection = writer.add_connection(name, msgtype, typestore=typestore)
+                return lambda stamp_s, msg: writer.write(connection, int(round(stamp_s * 1e9)), serialise(msg, msgtype))
+
+            colour = topic(COLOUR_TOPIC + ("/compressed" if compressed else ""), COMPRESSED if compressed else IMAGE)
+            depth = topic(DEPTH_TOPIC + ("/compressedDepth" if compressed else ""), COMPRESSED if compressed else IMAGE)
+            info = topic(INFO_TOPIC, CAMERA_INFO)
+            poses_out = topic(ODOMETRY_TOPIC if pose_source == "odometry" else "/tf",
+                              ODOMETRY if pose_source == "odometry" else TF)
+            if pose_source == "tf":  # the map frame's offset to the odometry frame, published once
+                offset = Pose2D(1.5, -0.5, 0.3)
+                static = topic("/tf_static", TF)
+                static(frames[0].timestamp_s, types(TF)(transforms=[
+                    transform_stamped_message(types, offset, frames[0].timestamp_s, "map", "odom")]))
+            times = np.array([f.timestamp_s for f in frames], dtype=float)
+            table = np.array([f.pose for f in frames], dtype=float)
+            table[:, 2] = np.unwrap(table[:, 2])
+            for k in range(len(frames) - 1):
+                for j in range(odometry_per_frame):
+                    stamp = times[k] + (times[k + 1] - times[k]) * j / odometry_per_frame
+                    x, y, yaw = (float(np.interp(stamp, times, table[:, c])) for c in range(3))
+                    pose = Pose2D(x, y, yaw)
+                    if pose_source == "odometry":
+                        poses_out(stamp, odometry_message(types, pose, stamp))
+                    else:
+                        poses_out(stamp, types(TF)(transforms=[
+                            transform_stamped_message(types, offset.inverse() @ pose, stamp, "odom", "base_link")]))
+            last = Pose2D(*table[-1])
+            if pose_source == "odometry":
+                poses_out(times[-1], odometry_message(types, last, times[-1]))
+            else:
+                poses_out(times[-1], types(TF)(transforms=[
+                    transform_stamped_message(types, offset.inverse() @ last, times[-1], "odom", "base_link")]))
+            for frame in frames:
+                stamp = float(frame.timestamp_s)
+                info(stamp, camera_info_message(types, camera, stamp, "camera_color_optical_frame"))
+                if compressed:
+                    colour(stamp, _compressed(types, _encoded(frame.rgb, "JPEG", quality=90), "rgb8; jpeg compressed bgr8",
+                                              stamp, "camera_color_optical_frame"))
+                else:
+                    colour(stamp, rgb_to_image(types, frame.rgb, stamp, "camera_color_optical_frame"))
+                if frame.depth is not None:
+                    depth_stamp = stamp + depth_delay_s
+                    if compressed:
+                        mm = np.where(np.isfinite(frame.depth), np.clip(np.nan_to_num(frame.depth) * 1e3, 0, 65535), 0)
+                        png = _encoded(mm.round().astype(np.uint16), "PNG")
+                        depth(depth_stamp, _compressed(types, bytes(COMPRESSED_DEPTH_HEADER) + png,
+                                                       "16UC1; compressedDepth png", depth_stamp,
+                                                       "camera_color_optical_frame"))
+                    else:
+                        depth(depth_stamp, depth_to_image(types, frame.depth, depth_stamp, "camera_color_optical_frame",
+                                                          depth_encoding))
+        os.replace(staging, target)
+    finally:
+        shutil.rmtree(staging_dir, ignore_errors=True)
+    return target
