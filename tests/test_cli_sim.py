@@ -41,3 +41,26 @@ def test_map_collect_writes_a_loadable_map(tmp_path):
 def test_unknown_family_is_refused():
     result = CliRunner().invoke(main, ["map", "collect", "--family", "castle", "--out", "x"])
     assert result.exit_code == 2 and "castle" in result.output
+
+
+def test_a_recorded_bag_builds_the_map_of_the_direct_tour_and_draws_it(tmp_path):
+    """The bedroom's mapping tour as an MCAP bag with TF poses: the same nodes and edges as the tour collected
+    directly, its views within a JPEG's error, the camera stored; then drawn."""
+    runner = CliRunner()
+    bag = tmp_path / "tour"
+    recorded = runner.invoke(main, ["sim", "record", "--family", "bedroom", "--seed", "2", "--out", str(bag),
+                                    "--storage", "mcap", "--poses", "tf", "--compressed"])
+    assert recorded.exit_code == 0, recorded.output
+    built = runner.invoke(main, ["map", "build", "--bag", str(bag), "--pose-frame", "map", "--base-frame", "base_link",
+                                 "--out", str(tmp_path / "from-bag")])
+    assert built.exit_code == 0, built.output
+    assert "0 without depth" in built.output and "0 outside the poses' time span" in built.output
+    assert runner.invoke(main, ["map", "collect", "--family", "bedroom", "--seed", "2", "--out",
+                                str(tmp_path / "direct")]).exit_code == 0
+    from_bag, direct = load_topomap(tmp_path / "from-bag"), load_topomap(tmp_path / "direct")
+    assert np.array_equal(from_bag.edges, direct.edges) and np.abs(from_bag.poses - direct.poses).max() < 1e-6
+    assert max(np.abs(a.rgb.astype(int) - b.rgb).mean() for a, b in zip(from_bag.views, direct.views)) < 4.0
+    assert from_bag.camera is not None and direct.camera is None
+    shown = runner.invoke(main, ["map", "show", str(tmp_path / "from-bag"), "--out", str(tmp_path / "map.png")])
+    assert shown.exit_code == 0, shown.output
+    assert (tmp_path / "map.png").read_bytes()[:4] == b"\x89PNG"

@@ -117,3 +117,33 @@ def test_corrupt_maps_fail_with_a_message_naming_the_problem(saved, case):
     corrupt(saved)
     with pytest.raises(MapFormatError, match=message):
         load_topomap(saved)
+
+
+def test_the_recording_cameras_intrinsics_round_trip_and_survive_new_descriptors(loop_map, tmp_path, rng):
+    import dataclasses
+
+    from egonav.geometry import PinholeCamera
+
+    h, w = loop_map.views[0].rgb.shape[:2]
+    camera = PinholeCamera(w, h, 50.5, 51.0, (w - 1) / 2, (h - 1) / 2)
+    save_topomap(dataclasses.replace(loop_map, camera=camera), tmp_path / "m")
+    assert load_topomap(tmp_path / "m").camera == camera
+    vectors = rng.normal(size=(len(loop_map.views), 4)).astype(np.float32)
+    save_descriptors(tmp_path / "m", DescriptorSet("test", vectors))
+    assert load_topomap(tmp_path / "m").camera == camera
+    with pytest.raises(ValueError, match="camera is"):
+        dataclasses.replace(loop_map, camera=PinholeCamera(w + 1, h, 50.0, 50.0, 1.0, 1.0))
+
+
+@pytest.mark.parametrize("camera, message", [
+    ({"width": 10}, "exactly the fields"),
+    ({"width": 1, "height": 1, "fx": "x", "fy": 1, "cx": 0, "cy": 0}, "finite numbers"),
+    ({"width": 1, "height": 1, "fx": -1.0, "fy": 1, "cx": 0, "cy": 0}, "focal lengths"),
+    ({"width": 999, "height": 1, "fx": 1.0, "fy": 1, "cx": 0, "cy": 0}, "the views are"),
+])
+def test_a_corrupt_camera_entry_is_named(saved, camera, message):
+    header = json.loads((saved / "map.json").read_text())
+    header["camera"] = camera
+    (saved / "map.json").write_text(json.dumps(header))
+    with pytest.raises(MapFormatError, match=message):
+        load_topomap(saved)

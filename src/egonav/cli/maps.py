@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 from pathlib import Path
 
 import click
@@ -61,27 +60,17 @@ def map_build(images_dir: Path | None, poses_csv: Path | None, depth_dir: Path |
     from tqdm import tqdm
 
     if bags:
-        from egonav.topomap.bags import open_bag
+        from egonav.topomap.bags import build_map_from_bags
 
-        options = dict(colour=colour_topic, depth=depth_topic, camera_info=camera_info_topic, odometry=odometry_topic,
-                       pose_frame=pose_frame, base_frame=base_frame, depth_tolerance_s=depth_tolerance,
-                       no_depth=no_depth)
-        with contextlib.ExitStack() as stack:
-            recordings = [stack.enter_context(open_bag(bag, **options)) for bag in bags]
-            cameras = {r.camera for r in recordings if r.camera is not None}
-            if len(cameras) > 1:
-                raise ValueError(f"the bags were recorded with different cameras: {sorted(map(str, cameras))}")
-            for r in recordings:
-                click.echo(f"{r.path}: colour {r.topics.colour}, depth {r.topics.depth or 'none'}, camera info "
-                           f"{r.topics.camera_info or 'none'}, poses "
-                           f"{r.topics.odometry or f'TF {r.topics.pose_frame} → {r.topics.base_frame}'}")
-            total = sum(r.colour_count for r in recordings)
-            with tqdm(total=total, unit="frame", desc="building") as bar:
-                topomap = build_topomap((_counted(r.frames(), bar) for r in recordings), config,
-                                        camera=next(iter(cameras), None))
-            for r in recordings:
-                click.echo(f"{r.path}: {r.stats.summary()}")
-            frames, drives = sum(r.stats.frames for r in recordings), len(recordings)
+        with tqdm(unit="frame", desc="building") as bar:
+            topomap, recordings = build_map_from_bags(
+                bags, config, progress=bar, colour=colour_topic, depth=depth_topic, camera_info=camera_info_topic,
+                odometry=odometry_topic, pose_frame=pose_frame, base_frame=base_frame,
+                depth_tolerance_s=depth_tolerance, no_depth=no_depth)
+        for r in recordings:
+            click.echo(f"{r.path}: colour {r.topics.colour}, depth {r.topics.depth or 'none'}, camera info "
+                       f"{r.topics.camera_info or 'none'}, poses {r.topics.pose_source}; {r.stats.summary()}")
+        frames, drives = sum(r.stats.frames for r in recordings), len(recordings)
     else:
         sequences = read_recording(images_dir, poses_csv, depth_dir, max_step_m=max_step_m)
         frames, drives = sum(len(s) for s in sequences), len(sequences)

@@ -22,6 +22,7 @@ length of the recording.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import shutil
@@ -46,8 +47,11 @@ from egonav.rosmsg import (
     stamp_seconds,
     transform_to_pose,
 )
+from egonav.topomap.build import MapBuildConfig, build_topomap
+from egonav.topomap.graph import TopoMap
 
-__all__ = ["BagError", "BagFrame", "BagRecording", "BagStats", "BagTopics", "open_bag", "write_bag"]
+__all__ = ["BagError", "BagFrame", "BagRecording", "BagStats", "BagTopics", "build_map_from_bags", "open_bag",
+           "write_bag"]
 
 IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
@@ -75,6 +79,10 @@ class BagTopics:
     odometry: str | None
     pose_frame: str = ""
     base_frame: str = ""
+
+    @property
+    def pose_source(self) -> str:
+        return self.odometry or f"TF {self.pose_frame} → {self.base_frame}"
 
 
 @dataclass
@@ -182,8 +190,7 @@ class BagRecording:
         else:
             samples = _tf_poses(self, self.topics.pose_frame, self.topics.base_frame)
         if not samples:
-            source = self.topics.odometry or f"TF {self.topics.pose_frame} → {self.topics.base_frame}"
-            raise BagError(f"{self.path}: no poses on {source}")
+            raise BagError(f"{self.path}: no poses on {self.topics.pose_source}")
         table = np.array(sorted(samples), dtype=float)
         table[:, 3] = np.unwrap(table[:, 3])
         return table[:, 0], table[:, 1:]
@@ -429,6 +436,35 @@ def _choose_topics(reader, path, colour, depth, camera_info, odometry, pose_fram
     count = sum(c.msgcount for c in reader.connections if c.topic == colour_topic)
     topics = BagTopics(colour_topic, depth_topic, info_topic, odometry_topic, pose_frame or "", base_frame or "")
     return BagRecording(path, topics, camera, count, depth_tolerance_s, pose_tolerance_s, reader)
+
+
+def build_map_from_bags(paths, config: MapBuildConfig | None = None, *, progress=None,
+                        **bag_options) -> tuple[TopoMap, list[BagRecording]]:
+    """A map from one or more bags (one drive each, in the order given; ``bag_options`` as :func:`open_bag`).
+
+    ``progress``: a tqdm-like bar whose total is set to the bags' colour frames and advanced per frame read.
+    Returns the map (with the camera's intrinsics where the bags have camera info) and the closed
+    recordings, whose ``stats`` say how many frames were used and why the others were not.
+
+    Raises:
+        BagError: as :func:`open_bag`, or bags recorded with different cameras.
+    """
+    with contextlib.ExitStack() as stack:
+        recordings = [stack.enter_context(open_bag(path, **bag_options)) for path in paths]
+        cameras = {r.camera for r in recordings if r.camera is not None}
+        if len(cameras) > 1:
+            raise BagError(f"the bags were recorded with different cameras: {sorted(map(str, cameras))}")
+        if progress is not None:
+            progress.total = sum(r.colour_count for r in recordings)
+
+        def counted(frames: Iterator[BagFrame]) -> Iterator[BagFrame]:
+            for frame in frames:
+                yield frame
+                if progress is not None:
+                    progress.update(1)
+
+        topomap = build_topomap((counted(r.frames()) for r in recordings), config, camera=next(iter(cameras), None))
+    return topomap, recordings
 
 
 # ------------------------------------------------------------------------------------------ writing
