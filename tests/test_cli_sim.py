@@ -64,3 +64,35 @@ def test_a_recorded_bag_builds_the_map_of_the_direct_tour_and_draws_it(tmp_path)
     shown = runner.invoke(main, ["map", "show", str(tmp_path / "from-bag"), "--out", str(tmp_path / "map.png")])
     assert shown.exit_code == 0, shown.output
     assert (tmp_path / "map.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_navigate_finds_the_goal_image_drives_there_and_saves_the_recording(tmp_path):
+    """A map collected in the bedroom, a goal photograph taken from it, six nodes from the start."""
+    runner = CliRunner()
+    assert runner.invoke(main, ["map", "collect", "--family", "bedroom", "--seed", "2", "--out",
+                                str(tmp_path / "m")]).exit_code == 0
+    topomap = load_topomap(tmp_path / "m")
+    goal = int(topomap.shortest_path(0, topomap.num_nodes // 3)[6])
+    from PIL import Image
+
+    Image.fromarray(topomap.views[topomap.views_of(goal)[0]].rgb).save(tmp_path / "goal.png")
+    result = runner.invoke(main, ["navigate", "--map", str(tmp_path / "m"), "--scene", "bedroom:2", "--goal-image",
+                                  str(tmp_path / "goal.png"), "--preset", "egonav", "--predictor", "map-poses",
+                                  "--viewer", "rerun", "--save", str(tmp_path / "run.rrd")])
+    assert result.exit_code == 0, result.output
+    assert f"goal image → node {goal} " in result.output and "confidence 1.00" in result.output
+    assert f"node 0 → {goal}: SUCCESS" in result.output
+    assert (tmp_path / "run.rrd").stat().st_size > 0
+
+
+def test_navigate_refuses_a_scene_it_does_not_know_and_a_missing_goal(tmp_path):
+    runner = CliRunner()
+    assert runner.invoke(main, ["map", "collect", "--family", "bedroom", "--seed", "2", "--out",
+                                str(tmp_path / "m")]).exit_code == 0
+    bad_scene = runner.invoke(main, ["navigate", "--map", str(tmp_path / "m"), "--scene", "castle:1", "--goal", "3"])
+    assert bad_scene.exit_code == 2 and "FAMILY:SEED" in bad_scene.output
+    no_goal = runner.invoke(main, ["navigate", "--map", str(tmp_path / "m"), "--scene", "bedroom:2"])
+    assert no_goal.exit_code == 2 and "--goal NODE or --goal-image" in no_goal.output
+    other_scene = runner.invoke(main, ["navigate", "--map", str(tmp_path / "m"), "--scene", "corridor:0", "--goal",
+                                       "5", "--predictor", "map-poses", "--vpr", "hog"])
+    assert other_scene.exit_code == 2 and "free space" in other_scene.output

@@ -188,13 +188,22 @@ def run_episode(spec: EpisodeSpec, options: RunOptions) -> dict:
 
 
 def simulate(spec: EpisodeSpec, options: RunOptions,
-             on_step: Callable[[Observation, StepTrace], None] | None = None) -> EpisodeRun:
-    """Run one episode, calling ``on_step(observation, trace)`` after every agent step."""
+             on_step: Callable[[Observation, StepTrace], None] | None = None, *, viewer=None,
+             world_episode: tuple[World, Episode] | None = None) -> EpisodeRun:
+    """Run one episode, calling ``on_step(observation, trace)`` after every agent step.
+
+    ``viewer``: a :class:`~egonav.viz.rerun_view.RerunViewer` (or anything with its ``start_episode`` and
+    ``log_step``) that sees every step. ``world_episode``: run this world and episode (a user's map, a
+    custom start and goal) instead of the benchmark's episode (spec.level, spec.seed)."""
     resolved = spec.resolved(options)
     config, robot = resolved.config, options.robot
     setup_start = time.perf_counter()
     agent, truth = _agent(config, robot, options.oracle)
-    episode, world = find_episode(spec.level, spec.seed, options, agent.vpr)
+    if world_episode is None:
+        episode, world = find_episode(spec.level, spec.seed, options, agent.vpr)
+    else:
+        world, episode = world_episode
+        world.use_descriptors(agent.vpr)
     truth.free, truth.topomap = world.free, world.topomap
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free,
                         lighting=Lighting.shifted() if options.lighting_shift else Lighting(),
@@ -208,6 +217,8 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     agent.reset(world.topomap, episode.goal_node, start_node=start)
     limit = int(math.ceil((options.step_limit_factor * episode.geodesic_m / config.planner.speed_v0_mps + 20.0) / dt))
     obs = env.reset()
+    if viewer is not None:
+        viewer.start_episode(world.topomap, episode.goal_node)
     setup_s = time.perf_counter() - setup_start
     stage_ms: dict[str, list[float]] = {s: [] for s in STAGES}
     trajectory = [env.pose[:2].round(3).tolist()]
@@ -221,6 +232,11 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
         command, trace = agent.step(obs)
         if on_step is not None:
             on_step(obs, trace)
+        if viewer is not None:
+            subgoal = None if trace.subgoal_node is None else world.topomap.views[
+                world.topomap.views_of(trace.subgoal_node)[0]].rgb
+            viewer.log_step(obs, trace, subgoal_rgb=subgoal, true_pose=env.pose,
+                            route=agent.tracker.path if agent.tracker is not None else None)
         for stage, ms in trace.stage_ms.items():
             stage_ms[stage].append(ms)
         if trace.phase in RECOVERING and previous_phase is Phase.TRACKING:
@@ -301,10 +317,14 @@ def _init_worker(threads: int) -> None:
 
 
 def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path, *, workers: int = 1,
-                  threads: int = 1, resume: bool = False, progress: bool = True) -> list[dict]:
+                  threads: int = 1, resume: bool = False, progress: bool = True, viewer=None) -> list[dict]:
     """Run every episode not yet in ``out_file`` (with ``resume``), appending each result as it finishes;
     ``workers`` processes of ``threads`` inference threads each (this process, which builds every
-    configuration once to check it and runs the episodes itself when ``workers`` is 1, takes the same)."""
+    configuration once to check it and runs the episodes itself when ``workers`` is 1, takes the same).
+    ``viewer`` (see :func:`simulate`) shows a run of one episode, in this process."""
+    if viewer is not None and len(specs) != 1:
+        raise ValueError(f"the viewer shows one episode; this run has {len(specs)} (choose one preset, one level "
+                         "and --episodes 1 or one --seeds value)")
     out_file.parent.mkdir(parents=True, exist_ok=True)
     done = {episode_key(r) for r in read_results(out_file)} if resume else set()
     if not resume and out_file.exists():
@@ -339,9 +359,9 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
         bar.update(1)
 
     try:
-        if workers <= 1:
+        if workers <= 1 or viewer is not None:
             for spec in todo:
-                store(run_episode(spec, options))
+                store(simulate(spec, options, viewer=viewer).record)
         else:
             ctx = mp.get_context("spawn")
             with ctx.Pool(workers, initializer=_init_worker, initargs=(threads,)) as pool:

@@ -13,7 +13,8 @@ from egonav.params import ConfigError
 from egonav.registry import BackendUnavailableError, UnknownBackendError
 from egonav.topomap import MapFormatError, RecordingError
 
-__all__ = ["USER_ERRORS", "EgonavGroup", "csv_list", "fail", "family_option", "path_option", "size_hw"]
+__all__ = ["USER_ERRORS", "EgonavGroup", "csv_list", "fail", "family_option", "make_viewer", "path_option", "size_hw",
+           "viewer_options"]
 
 USER_ERRORS = (ConfigError, MapFormatError, RecordingError, StageNotImplementedError,
                UnknownBackendError, BackendUnavailableError, FileExistsError, FileNotFoundError, PermissionError,
@@ -72,6 +73,25 @@ def path_option(*names: str, **kwargs) -> Callable:
     exists = kwargs.pop("exists", False)
     return click.option(*names, type=click.Path(file_okay=file_okay, dir_okay=dir_okay, exists=exists,
                                                 path_type=Path), **kwargs)
+
+
+def viewer_options(f: Callable) -> Callable:
+    """``--viewer rerun`` (a live rerun viewer) and ``--save FILE.rrd`` (the recording to a file, no window)."""
+    f = path_option("--save", "save_rrd", default=None, dir_okay=False,
+                    help="With --viewer rerun: write the recording to this .rrd file instead of opening a viewer.")(f)
+    return click.option("--viewer", type=click.Choice(["rerun"]), default=None,
+                        help="Show every step live in rerun (pip install 'egonav[rerun]').")(f)
+
+
+def make_viewer(viewer: str | None, save_rrd: Path | None):
+    """The viewer the options ask for, or None."""
+    if viewer is None:
+        if save_rrd is not None:
+            raise click.UsageError("--save writes the viewer's recording: use it with --viewer rerun")
+        return None
+    from egonav.viz.rerun_view import RerunViewer
+
+    return RerunViewer(save_path=save_rrd, spawn=save_rrd is None)
 
 
 def family_option(f: Callable) -> Callable:

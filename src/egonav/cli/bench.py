@@ -6,12 +6,12 @@ from pathlib import Path
 
 import click
 
-from egonav.cli._common import csv_list, path_option
+from egonav.cli._common import csv_list, make_viewer, path_option, viewer_options
 from egonav.cli.config import config_options
 from egonav.config import HEADLINE_PRESET
 from egonav.files import require_writable
 
-__all__ = ["bench", "demo", "report"]
+__all__ = ["bench", "demo", "navigate", "report"]
 
 DEFAULT_PRESETS = ("placenav", "placenav-falco", "egonav")
 _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a predictor of "
@@ -49,9 +49,11 @@ _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a des
               help="Diagnostic only: ground truth in place of the localization (start node, nearest node of Γ, "
                    "true heading, no recovery) or of the predictor (1 m ahead on the geodesic to the subgoal); "
                    "recorded per episode.")
+@viewer_options
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
           threads: int, out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, camera_effects: bool,
-          odometry_noise: str, scenes: str, predictor: str, vpr: str, success_radius: float, oracle: str | None) -> None:
+          odometry_noise: str, scenes: str, predictor: str, vpr: str, success_radius: float, oracle: str | None,
+          viewer: str | None, save_rrd: Path | None) -> None:
     """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
     from egonav.bench.report import write_reports
     from egonav.bench.runner import RunOptions, episode_specs, read_results, run_benchmark
@@ -65,7 +67,14 @@ def bench(presets: str | None, config_file: Path | None, levels: str, episodes: 
                          lighting_shift=lighting_shift, camera_effects=camera_effects, cache_dir=str(out_dir / "cache"),
                          oracle=oracle, odometry_noise=_odometry_noise(odometry_noise), scenes=scenes)
     require_writable(out_dir)
-    run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, threads=threads, resume=resume)
+    if viewer is not None and len(specs) != 1:
+        raise click.UsageError(f"--viewer shows one episode; this run has {len(specs)} (one preset, one level and "
+                               "--episodes 1 or one --seeds value)")
+    shown = make_viewer(viewer, save_rrd)
+    run_benchmark(specs, options, out_dir / "results.jsonl", workers=workers, threads=threads, resume=resume,
+                  viewer=shown)
+    if shown is not None:
+        shown.close()
     click.echo(write_reports(read_results(out_dir / "results.jsonl"), out_dir))
 
 
@@ -109,9 +118,57 @@ def report(run_dir: Path, plots: bool) -> None:
 @config_options(default_preset=HEADLINE_PRESET)
 @click.option("--predictor", default="gnm-sim", show_default=True, help=_PREDICTOR_HELP)
 @click.option("--vpr", default="default", show_default=True, help=_VPR_HELP)
-def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predictor: str, vpr: str) -> None:
+@viewer_options
+def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predictor: str, vpr: str,
+         viewer: str | None, save_rrd: Path | None) -> None:
     """The main job: build a scene, collect its map, run one medium episode, print SR/SPL and latency, plot."""
     from egonav.bench.demo import run_demo
 
     require_writable(out_dir)
-    run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor, vpr=vpr, config_file=config_file)
+    shown = make_viewer(viewer, save_rrd)
+    run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor, vpr=vpr, config_file=config_file,
+             viewer=shown)
+    if save_rrd is not None:
+        click.echo(f"wrote the rerun recording {save_rrd}")
+
+
+@click.command("navigate")
+@path_option("--map", "map_dir", required=True, file_okay=False, exists=True, help="The map folder.")
+@click.option("--scene", required=True, help="The simulator scene the map was recorded in, FAMILY:SEED (e.g. apartment:0).")
+@click.option("--goal", "goal_node", type=click.IntRange(min=0), default=None, help="The goal as a node of the map.")
+@path_option("--goal-image", default=None, dir_okay=False, exists=True,
+             help="The goal as an image: the map node it shows, by place recognition over the whole map.")
+@click.option("--start-node", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Where the robot starts (facing along the route).")
+@config_options(default_preset=HEADLINE_PRESET)
+@click.option("--predictor", default="default", show_default=True, help=_PREDICTOR_HELP)
+@click.option("--vpr", default="default", show_default=True, help=_VPR_HELP)
+@viewer_options
+def navigate(map_dir: Path, scene: str, goal_node: int | None, goal_image: Path | None, start_node: int,
+             preset_name: str | None, config_file: Path | None, predictor: str, vpr: str, viewer: str | None,
+             save_rrd: Path | None) -> None:
+    """Navigate a map of one's own in the simulated scene it was recorded in, to a goal node or goal image."""
+    from egonav.bench.navigate import navigate_in_simulator
+    from egonav.sim.layouts import FAMILIES
+    from egonav.topomap.io import read_rgb
+
+    family, _, seed = scene.partition(":")
+    if family not in FAMILIES or not seed.isdigit():
+        raise click.BadParameter(f"expected FAMILY:SEED with FAMILY one of {', '.join(FAMILIES)}, got {scene!r}",
+                                 param_hint="--scene")
+    if (goal_node is None) == (goal_image is None):
+        raise click.UsageError("give the goal with --goal NODE or --goal-image IMG (one of them)")
+    shown = make_viewer(viewer, save_rrd)
+    result = navigate_in_simulator(map_dir, family, int(seed), goal_node=goal_node,
+                                   goal_image=None if goal_image is None else read_rgb(goal_image),
+                                   start_node=start_node, preset_name=preset_name, config_file=config_file,
+                                   predictor=predictor, vpr=vpr, viewer=shown, echo=click.echo)
+    if shown is not None:
+        shown.close()
+    record = result.run.record
+    verdict = "SUCCESS" if record["success"] else f"FAILURE, cause {record['failure_cause']}"
+    click.echo(f"{record['preset']}: node {record['start_node']} → {record['goal_node']}: {verdict} "
+               f"({record['stop_reason']}); final distance {record['final_distance_m']:.2f} m, driven "
+               f"{record['path_length_m']:.1f} m in {record['steps']} steps")
+    if save_rrd is not None:
+        click.echo(f"wrote the rerun recording {save_rrd}")

@@ -14,7 +14,8 @@ import numpy as np
 from egonav.sim.freespace import FreeSpace
 from egonav.topomap import TopoMap
 
-__all__ = ["EVAL_SCENES", "LEVELS", "PUBLISHED_SEEDS", "TUNING_SCENES", "Episode", "Person", "sample_episode"]
+__all__ = ["EVAL_SCENES", "LEVELS", "PUBLISHED_SEEDS", "TUNING_SCENES", "Episode", "Person", "custom_episode",
+           "sample_episode"]
 
 LEVELS: dict[str, tuple[float, float]] = {"short": (3.0, 10.0), "medium": (10.0, 20.0), "long": (20.0, math.inf)}
 """Geodesic start-goal distance ranges in metres: short < 10 m, medium 10–20 m, long > 20 m."""
@@ -122,6 +123,31 @@ def sample_episode(level: str, seed: int, family: str, scene_seed: int, topomap:
                        tuple(float(v) for v in node_xy[goal]), float(dist[candidates == goal][0]),
                        topomap.path_length_m(map_path), people)
     return None
+
+
+def custom_episode(topomap: TopoMap, free: FreeSpace, family: str, scene_seed: int, start_node: int,
+                   goal_node: int) -> Episode:
+    """An episode of one's own choice in a scene (level ``custom``): the robot starts on ``start_node``
+    facing along the map's route to ``goal_node``.
+
+    Raises:
+        NodeNotInMapError, UnreachableGoalError: a node the map lacks, or no route between them.
+        ValueError: the start or goal node does not lie in the scene's free space, or they coincide.
+    """
+    route = topomap.shortest_path(start_node, goal_node, weight="hops")
+    if len(route) < 2:
+        raise ValueError(f"start node {start_node} is the goal node")
+    node_xy = topomap.poses[:, :2]
+    for role, node in (("start", start_node), ("goal", goal_node)):
+        if not free.is_free(node_xy[node]):
+            raise ValueError(f"{role} node {node} at {np.round(node_xy[node], 2).tolist()} m is not in the scene's "
+                             "free space (a map of another scene?)")
+    ij = free.grid.cell_of(node_xy[goal_node][None])[0]
+    geodesic = float(free.geodesic_from(node_xy[start_node])[ij[0], ij[1]])
+    pose = _facing_pose(topomap, route)
+    return Episode("custom", 0, family, int(scene_seed), int(start_node), int(goal_node),
+                   tuple(float(v) for v in pose), tuple(float(v) for v in node_xy[goal_node]), geodesic,
+                   topomap.path_length_m(topomap.shortest_path(start_node, goal_node, weight="metric")))
 
 
 _FACING_TOLERANCE_RAD = np.radians(60.0)
