@@ -28,6 +28,7 @@ from egonav.localization import (
     TrackStep,
     views_along,
 )
+from egonav.localization.goal import GoalMatch, find_goal_node
 from egonav.observation import Command, Observation, Odometry
 from egonav.perception import make_segmenter
 from egonav.perception.base import Segmenter
@@ -45,7 +46,7 @@ from egonav.topomap import TopoMap
 from egonav.trace import Phase, StepTrace
 from egonav.vpr import make_descriptor
 from egonav.vpr.base import DescriptorBackend
-from egonav.vpr.matching import NodeDescriptors
+from egonav.vpr.matching import NodeDescriptors, describe_map
 
 __all__ = ["EgoNavAgent"]
 
@@ -86,6 +87,21 @@ class EgoNavAgent:
     @classmethod
     def from_preset(cls, name: str, camera: PinholeCamera, mount: CameraMount, **kwargs) -> EgoNavAgent:
         return cls(preset(name), camera, mount, **kwargs)
+
+    # ------------------------------------------------------------------------------------ maps and goals
+    def prepare_map(self, topomap: TopoMap) -> TopoMap:
+        """The map with the descriptors of this agent's place recognition (its own when it holds them,
+        computed otherwise): what :meth:`reset` and :meth:`find_goal` need."""
+        d = topomap.descriptors
+        if d is not None and d.backend == self.vpr.name and d.dim == self.vpr.dim:
+            return topomap
+        return topomap.with_descriptors(describe_map(topomap, self.vpr))
+
+    def find_goal(self, topomap: TopoMap, image: np.ndarray) -> GoalMatch:
+        """The node of ``topomap`` that the goal image (H×W×3 uint8) shows, by this agent's place recognition over
+        the whole map; raises :class:`~egonav.localization.goal.AmbiguousGoalError` naming the candidates when
+        several places match about equally (see :func:`~egonav.localization.goal.find_goal_node`)."""
+        return find_goal_node(self.prepare_map(topomap), image, self.vpr)
 
     # ------------------------------------------------------------------------------------ episode
     def reset(self, topomap: TopoMap, goal_node: int, start_node: int | None = None) -> None:

@@ -12,19 +12,17 @@ from pathlib import Path
 
 import numpy as np
 
-from egonav.bench.runner import EpisodeRun, EpisodeSpec, RunOptions, simulate
+from egonav.bench.runner import EpisodeRun, EpisodeSpec, RunOptions, process_agent, simulate
 from egonav.bench.world import World
 from egonav.config import HEADLINE_PRESET, require_implemented, resolve_config
-from egonav.localization.goal import GoalMatch, find_goal_node
+from egonav.localization.goal import GoalMatch
 from egonav.sim.episodes import custom_episode
 from egonav.sim.freespace import FreeSpace
 from egonav.sim.layouts import generate_scene
 from egonav.sim.render import MujocoRenderer
-from egonav.topomap import TopoMap, load_topomap
-from egonav.vpr import make_descriptor
-from egonav.vpr.matching import describe_map
+from egonav.topomap import load_topomap
 
-__all__ = ["NavigationRun", "goal_from_image", "navigate_in_simulator"]
+__all__ = ["NavigationRun", "navigate_in_simulator"]
 
 
 @dataclass(eq=False)
@@ -33,14 +31,6 @@ class NavigationRun:
 
     run: EpisodeRun
     goal: GoalMatch | None
-
-
-def goal_from_image(topomap: TopoMap, image: np.ndarray, descriptor) -> GoalMatch:
-    """The goal node of an image by place recognition over the whole map (describing the map first when it
-    holds no descriptors of this backend); see :func:`egonav.localization.goal.find_goal_node`."""
-    if topomap.descriptors is None or topomap.descriptors.backend != descriptor.name:
-        topomap = topomap.with_descriptors(describe_map(topomap, descriptor))
-    return find_goal_node(topomap, image, descriptor)
 
 
 def navigate_in_simulator(map_dir: Path, family: str, scene_seed: int, *, goal_node: int | None = None,
@@ -61,10 +51,11 @@ def navigate_in_simulator(map_dir: Path, family: str, scene_seed: int, *, goal_n
     resolved = resolve_config(preset_name, config_file, default_preset=HEADLINE_PRESET)
     spec = EpisodeSpec(resolved.name, "custom", 0, resolved.config)
     require_implemented(spec.resolved(options).config, f"the configuration {resolved.name}")
-    topomap = load_topomap(map_dir)
+    agent, _ = process_agent(spec.resolved(options).config, options.robot)  # the agent the run will use
+    topomap = agent.prepare_map(load_topomap(map_dir))
     match = None
     if goal_image is not None:
-        match = goal_from_image(topomap, goal_image, make_descriptor(spec.resolved(options).config.vpr))
+        match = agent.find_goal(topomap, goal_image)
         goal_node = match.node
         echo(f"goal image → node {match.node} (view {match.view}, similarity {match.similarity:.3f}, confidence "
              f"{match.confidence:.2f}; next places: "

@@ -137,7 +137,7 @@ _WORLDS: dict[tuple, World] = {}
 _AGENTS: dict[tuple, tuple[EgoNavAgent, Truth]] = {}
 
 
-def _agent(config: AgentConfig, robot: RobotConfig, oracle: str | None = None) -> tuple[EgoNavAgent, Truth]:
+def process_agent(config: AgentConfig, robot: RobotConfig, oracle: str | None = None) -> tuple[EgoNavAgent, Truth]:
     """This process's agent of ``config`` (with the diagnostic ``oracle`` in place of a stage) and the truth
     its oracle reads: built (weights loaded) once, reset for every episode."""
     key = (config_digest(config), robot, oracle)
@@ -198,7 +198,7 @@ def simulate(spec: EpisodeSpec, options: RunOptions,
     resolved = spec.resolved(options)
     config, robot = resolved.config, options.robot
     setup_start = time.perf_counter()
-    agent, truth = _agent(config, robot, options.oracle)
+    agent, truth = process_agent(config, robot, options.oracle)
     if world_episode is None:
         episode, world = find_episode(spec.level, spec.seed, options, agent.vpr)
     else:
@@ -339,7 +339,7 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
             configs[resolved.digest] = resolved.config
     _init_worker(threads)
     for config in configs.values():  # a backend that cannot be built fails here, before any worker starts
-        _agent(config, options.robot, options.oracle)
+        process_agent(config, options.robot, options.oracle)
     results: list[dict] = []
     from tqdm import tqdm
 

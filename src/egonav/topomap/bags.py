@@ -47,6 +47,7 @@ from egonav.rosmsg import (
     stamp_seconds,
     transform_to_pose,
 )
+from egonav.sync import Match, NearestSync
 from egonav.topomap.build import MapBuildConfig, build_topomap
 from egonav.topomap.graph import TopoMap
 
@@ -198,53 +199,26 @@ class BagRecording:
     def frames(self) -> Iterator[BagFrame]:
         """Colour frames with depth and pose, in time order (``stats`` counts them as they go)."""
         times, poses = self.poses()
-        tolerance = self.depth_tolerance_s
-        pending: deque[tuple[float, object]] = deque()  # colour frames waiting for the depth after them
-        depth: deque[tuple[float, object]] = deque()
-        newest_depth = newest = -math.inf
+        sync = NearestSync(["depth"] if self.topics.depth is not None else [], self.depth_tolerance_s,
+                           patience_s=REORDER_WINDOW_S, max_pending=10**9)
         for topic, stamp, msg in self._messages(self.topics.colour, self.topics.depth):
-            newest = max(newest, stamp)
             if topic == self.topics.colour:
-                pending.append((stamp, msg))
+                self.stats.colour_frames += 1
+                matches = sync.add_reference(stamp, msg)
             else:
-                depth.append((stamp, msg))
-                newest_depth = max(newest_depth, stamp)
-            while pending and (self.topics.depth is None or newest_depth > pending[0][0] + tolerance
-                               or newest > pending[0][0] + tolerance + REORDER_WINDOW_S):
-                colour_stamp, colour_msg = pending.popleft()
-                frame = self._frame(colour_stamp, colour_msg, depth, times, poses)
-                while depth and depth[0][0] < colour_stamp - tolerance:  # too old for any later colour frame
-                    depth.popleft()
-                if frame is not None:
-                    yield frame
-        for colour_stamp, colour_msg in pending:
-            frame = self._frame(colour_stamp, colour_msg, depth, times, poses)
-            if frame is not None:
-                yield frame
+                matches = sync.add("depth", stamp, msg)
+            yield from self._frames(matches, sync, times, poses)
+        yield from self._frames(sync.flush(), sync, times, poses)
 
-    def _frame(self, stamp: float, colour_msg, depth: deque, times: np.ndarray, poses: np.ndarray) -> BagFrame | None:
-        self.stats.colour_frames += 1
-        depth_msg = None
-        if self.topics.depth is not None:
-            depth_msg = _nearest(depth, stamp, self.depth_tolerance_s)
-            if depth_msg is None:
-                self.stats.without_depth += 1
-                return None
-        pose = _interpolate(times, poses, stamp, self.pose_tolerance_s)
-        if pose is None:
-            self.stats.without_pose += 1
-            return None
-        self.stats.frames += 1
-        return BagFrame(colour_msg, depth_msg, pose, stamp)
-
-
-def _nearest(queue: deque, stamp: float, tolerance: float):
-    """The message of ``queue`` ((stamp, msg), in time order) nearest ``stamp`` within ``tolerance``, else None."""
-    if not queue:
-        return None
-    stamps = np.fromiter((s for s, _ in queue), float, len(queue))
-    best = int(np.argmin(np.abs(stamps - stamp)))
-    return queue[best][1] if abs(stamps[best] - stamp) <= tolerance else None
+    def _frames(self, matches: list[Match], sync: NearestSync, times: np.ndarray, poses: np.ndarray) -> Iterator[BagFrame]:
+        self.stats.without_depth = sync.dropped.get("depth", 0)
+        for match in matches:
+            pose = _interpolate(times, poses, match.stamp_s, self.pose_tolerance_s)
+            if pose is None:
+                self.stats.without_pose += 1
+                continue
+            self.stats.frames += 1
+            yield BagFrame(match.message, match.partners.get("depth"), pose, match.stamp_s)
 
 
 def _interpolate(times: np.ndarray, poses: np.ndarray, stamp: float, tolerance: float):
