@@ -30,17 +30,36 @@ def bag_path(tmp_path, storage, name="drive"):
     return tmp_path / (f"{name}.bag" if storage == "ros1" else name)
 
 
+@pytest.fixture(scope="module")
+def simulator_frames():
+    """The first 24 frames of the bedroom's mapping tour rendered at 160×120 (0.5 s apart), and that camera."""
+    from egonav.sim.collect import CollectionConfig, tour_path, tour_poses
+    from egonav.sim.freespace import FreeSpace
+    from egonav.sim.layouts import generate_scene
+    from egonav.sim.render import MujocoRenderer
+    from egonav.sim.robot import RobotConfig
+
+    robot = RobotConfig(width_px=160, height_px=120)
+    scene = generate_scene("bedroom", 2)
+    free = FreeSpace.from_scene(scene, robot.radius_m, robot.height_m)
+    poses = tour_poses(tour_path(scene, free, np.random.default_rng(0)), CollectionConfig())[:24]
+    renderer = MujocoRenderer(scene, robot)
+    views = [renderer.render(pose, labels=False) for pose in poses]
+    return [Frame(v.rgb, v.depth, tuple(p), 10.0 + 0.5 * i) for i, (v, p) in enumerate(zip(views, poses))], robot.camera()
+
+
 @pytest.mark.parametrize("storage", ["ros1", "sqlite3", "mcap"])
-def test_a_bag_gives_the_map_of_the_same_frames(tmp_path, storage):
-    frames = synthetic_frames()
-    path = write_bag(bag_path(tmp_path, storage), frames, CAMERA, storage=storage)
+def test_a_bag_of_simulator_frames_gives_the_map_of_the_same_frames(tmp_path, storage, simulator_frames):
+    frames, camera = simulator_frames
+    path = write_bag(bag_path(tmp_path, storage), frames, camera, storage=storage)
     topomap, (recording,) = build_map_from_bags([path])
     direct = build_topomap([frames])
     assert topomap.num_nodes == direct.num_nodes and np.array_equal(topomap.edges, direct.edges)
     assert np.abs(topomap.poses - direct.poses).max() < 1e-9
     assert all(np.array_equal(a.rgb, b.rgb) for a, b in zip(topomap.views, direct.views))
-    assert max(np.nanmax(np.abs(a.depth - b.depth)) for a, b in zip(topomap.views, direct.views)) <= 0.0005
-    assert topomap.camera == CAMERA
+    millimetre_rounding = 0.0005 + 1e-6  # half a millimetre, in float32
+    assert max(np.nanmax(np.abs(a.depth - b.depth)) for a, b in zip(topomap.views, direct.views)) <= millimetre_rounding
+    assert topomap.camera == camera
     assert recording.stats.frames == recording.stats.colour_frames == len(frames)
 
 

@@ -41,3 +41,16 @@ def test_an_agent_runs_on_the_three_example_backends(custom, tmp_path):
     record = run_episode(EpisodeSpec("custom", "short", 0, load_config(custom.CONFIG)), options)
     assert record["steps"] > 1 and record["stage_ms"]["perception"] is not None
     assert record["stop_reason"] in ("goal reached", "collision", "step limit", "stuck: every path blocked")
+
+
+def test_the_robot_loop_example_reaches_its_goal_image(tmp_path, monkeypatch, capsys):
+    """examples/robot_loop.py end to end: a recorded map, a goal image, the loop of README's example."""
+    spec = importlib.util.spec_from_file_location("robot_loop", EXAMPLE.parent / "robot_loop.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    monkeypatch.setattr(sys, "argv", ["robot_loop.py", "--out", str(tmp_path)])
+    module.main()
+    out = capsys.readouterr().out
+    assert "goal: node" in out and "confidence 1.00" in out
+    distance = float(out.split("stopped: goal reached, ")[1].split(" m from the goal")[0])
+    assert distance < 1.0

@@ -22,6 +22,7 @@ from PIL import Image, UnidentifiedImageError
 
 from egonav.geometry import PinholeCamera, Pose2D
 from egonav.observation import Command
+from egonav.topomap.io import depth_millimetres
 
 __all__ = [
     "COLOUR_ENCODINGS",
@@ -217,7 +218,7 @@ def depth_to_image(types: TypeLookup, depth: np.ndarray, stamp_s: float, frame_i
     if depth.ndim != 2:
         raise ValueError(f"depth must be H×W, got {depth.shape}")
     if encoding == "16UC1":
-        raw = np.where(np.isfinite(depth), np.clip(np.nan_to_num(depth) * 1e3, 0, 65535), 0).round().astype("<u2")
+        raw = depth_millimetres(depth).astype("<u2")
     elif encoding == "32FC1":
         raw = depth.astype("<f4")
     else:

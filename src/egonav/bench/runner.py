@@ -25,7 +25,7 @@ from egonav.agent import EgoNavAgent
 from egonav.bench.attribution import attribute_failure
 from egonav.bench.metrics import is_success, spl
 from egonav.bench.oracles import ORACLES, LocalizationOracle, Truth, WaypointOracle
-from egonav.bench.world import World, load_world
+from egonav.bench.world import MAP_SOURCES, World, load_world
 from egonav.config import AgentConfig, ResolvedConfig, config_digest, resolve_config
 from egonav.observation import Observation
 from egonav.prediction import predictor_overrides
@@ -80,8 +80,11 @@ class RunOptions:
     oracle: str | None = None
     odometry_noise: float | None = 1.0
     scenes: str = "eval"
+    map_source: str = "collected"
 
     def __post_init__(self) -> None:
+        if self.map_source not in MAP_SOURCES:
+            raise ValueError(f"unknown map source {self.map_source!r}; allowed: {', '.join(MAP_SOURCES)}")
         if self.scenes not in SCENE_SETS:
             raise ValueError(f"unknown scene set {self.scenes!r}; allowed: {', '.join(SCENE_SETS)}")
         if self.oracle is not None and self.oracle not in ORACLES:
@@ -121,7 +124,7 @@ def _option_fields(options: RunOptions) -> dict:
     """What of the run options every record carries (and its resume key reads)."""
     return {"oracle": options.oracle, "predictor": options.predictor, "vpr": options.vpr, "dynamic": options.dynamic,
             "lighting_shift": options.lighting_shift, "camera_effects": options.camera_effects,
-            "odometry_noise": options.odometry_noise, "scenes": options.scenes}
+            "odometry_noise": options.odometry_noise, "scenes": options.scenes, "map_source": options.map_source}
 
 
 def episode_key(record: dict) -> tuple:
@@ -130,7 +133,7 @@ def episode_key(record: dict) -> tuple:
     return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"],
             record.get("vpr", "default"), record["level"],
             record["seed"], record["dynamic"], record["lighting_shift"], record.get("camera_effects", False),
-            record.get("odometry_noise"), record.get("scenes", "eval"))
+            record.get("odometry_noise"), record.get("scenes", "eval"), record.get("map_source", "collected"))
 
 
 _WORLDS: dict[tuple, World] = {}
@@ -152,11 +155,11 @@ def process_agent(config: AgentConfig, robot: RobotConfig, oracle: str | None = 
 
 
 def _world(family: str, seed: int, options: RunOptions, backend: DescriptorBackend) -> World:
-    key = (family, seed, options.dynamic, options.robot, options.cache_dir)
+    key = (family, seed, options.dynamic, options.robot, options.cache_dir, options.map_source)
     if key not in _WORLDS:
         cache = Path(options.cache_dir) if options.cache_dir else None
         _WORLDS[key] = load_world(family, seed, options.robot, backend, cache,
-                                  num_people=DYNAMIC_PEOPLE if options.dynamic else 0)
+                                  num_people=DYNAMIC_PEOPLE if options.dynamic else 0, map_source=options.map_source)
     _WORLDS[key].use_descriptors(backend)  # configurations with other backends share the world
     return _WORLDS[key]
 

@@ -44,6 +44,9 @@ _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a des
               help="Episodes in the twelve evaluation scenes, or in the five held-out scenes to tune parameters on.")
 @click.option("--predictor", default="default", show_default=True, help=_PREDICTOR_HELP)
 @click.option("--vpr", default="default", show_default=True, help=_VPR_HELP)
+@click.option("--map-source", type=click.Choice(["collected", "ros1", "sqlite3", "mcap"]), default="collected",
+              show_default=True, help="Build each scene's map from its tour directly, or from the tour recorded as "
+                                      "a ROS bag of that storage (docs/robot.md).")
 @click.option("--success-radius", type=float, default=1.0, show_default=True, help="Success radius (m).")
 @click.option("--oracle", type=click.Choice(["localization", "waypoint"]), default=None,
               help="Diagnostic only: ground truth in place of the localization (start node, nearest node of Γ, "
@@ -52,8 +55,8 @@ _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a des
 @viewer_options
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
           threads: int, out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, camera_effects: bool,
-          odometry_noise: str, scenes: str, predictor: str, vpr: str, success_radius: float, oracle: str | None,
-          viewer: str | None, save_rrd: Path | None) -> None:
+          odometry_noise: str, scenes: str, predictor: str, vpr: str, map_source: str, success_radius: float,
+          oracle: str | None, viewer: str | None, save_rrd: Path | None) -> None:
     """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
     from egonav.bench.report import write_reports
     from egonav.bench.runner import RunOptions, episode_specs, read_results, run_benchmark
@@ -65,7 +68,8 @@ def bench(presets: str | None, config_file: Path | None, levels: str, episodes: 
                           [_integer(s, "--seeds") for s in csv_list(seeds)] or None, config_file)
     options = RunOptions(predictor=predictor, vpr=vpr, success_radius_m=success_radius, dynamic=dynamic,
                          lighting_shift=lighting_shift, camera_effects=camera_effects, cache_dir=str(out_dir / "cache"),
-                         oracle=oracle, odometry_noise=_odometry_noise(odometry_noise), scenes=scenes)
+                         oracle=oracle, odometry_noise=_odometry_noise(odometry_noise), scenes=scenes,
+                         map_source=map_source)
     require_writable(out_dir)
     if viewer is not None and len(specs) != 1:
         raise click.UsageError(f"--viewer shows one episode; this run has {len(specs)} (one preset, one level and "

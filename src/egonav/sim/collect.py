@@ -20,7 +20,7 @@ from egonav.sim.robot import RobotConfig
 from egonav.sim.scene import Scene
 from egonav.topomap import Frame, MapBuildConfig, TopoMap, build_topomap
 
-__all__ = ["CollectionConfig", "collect_map", "resample_path", "tour_frames", "tour_path"]
+__all__ = ["CollectionConfig", "collect_map", "resample_path", "tour_frames", "tour_path", "tour_poses"]
 
 
 @dataclass(frozen=True)

@@ -50,6 +50,7 @@ from egonav.rosmsg import (
 from egonav.sync import Match, NearestSync
 from egonav.topomap.build import MapBuildConfig, build_topomap
 from egonav.topomap.graph import TopoMap
+from egonav.topomap.io import depth_millimetres
 
 __all__ = ["BagError", "BagFrame", "BagRecording", "BagStats", "BagTopics", "build_map_from_bags", "open_bag",
            "write_bag"]
@@ -61,7 +62,7 @@ ODOMETRY = "nav_msgs/msg/Odometry"
 TF = "tf2_msgs/msg/TFMessage"
 DEFAULT_DEPTH_TOLERANCE_S = 0.02  # half a frame at 25 Hz
 DEFAULT_POSE_TOLERANCE_S = 0.1  # a frame this far beyond the first or last pose still takes the nearest
-COMPRESSED_DEPTH_HEADER = bytes(12)  # image_transport's compressedDepth config (format, depth quantisation): unused
+COMPRESSED_DEPTH_HEADER = bytes(12)  # image_transport's compressedDepth config (format, depth quantisation): zeros
 REORDER_WINDOW_S = 1.0  # a colour frame with no depth after it while the bag moved on this far has none
 
 
@@ -478,6 +479,53 @@ def _encoded(image, fmt: str, **options) -> bytes:
     return buffer.getvalue()
 
 
+def _pose_messages(types, frames, pose_source: str, per_frame: int) -> list[tuple[float, str, str, object]]:
+    """(stamp, topic, type, message) of the poses: ``per_frame`` samples per frame interval, linear between the
+    frames' poses, as odometry or as TF ``map → odom → base_link`` (the map frame offset, published once)."""
+    from egonav.rosmsg import odometry_message, transform_stamped_message
+
+    times = np.array([f.timestamp_s for f in frames], dtype=float)
+    table = np.array([f.pose for f in frames], dtype=float)
+    table[:, 2] = np.unwrap(table[:, 2])
+    stamps = np.concatenate([times[k] + (times[k + 1] - times[k]) * np.arange(per_frame) / per_frame
+                             for k in range(len(frames) - 1)] + [times[-1:]])
+    offset = Pose2D(1.5, -0.5, 0.3)
+    out = [] if pose_source == "odometry" else [(times[0], "/tf_static", TF, types(TF)(transforms=[
+        transform_stamped_message(types, offset, times[0], "map", "odom")]))]
+    for stamp in stamps:
+        pose = Pose2D(*(float(np.interp(stamp, times, table[:, c])) for c in range(3)))
+        if pose_source == "odometry":
+            out.append((stamp, ODOMETRY_TOPIC, ODOMETRY, odometry_message(types, pose, stamp)))
+        else:
+            out.append((stamp, "/tf", TF, types(TF)(transforms=[
+                transform_stamped_message(types, offset.inverse() @ pose, stamp, "odom", "base_link")])))
+    return out
+
+
+def _image_messages(types, frame, camera: PinholeCamera, compressed: bool, depth_encoding: str,
+                    depth_delay_s: float) -> list[tuple[float, str, str, object]]:
+    """(stamp, topic, type, message) of one frame: camera info, colour and (``depth_delay_s`` later) depth."""
+    from egonav.rosmsg import camera_info_message, depth_to_image, rgb_to_image
+
+    stamp, optical = float(frame.timestamp_s), "camera_color_optical_frame"
+    out = [(stamp, INFO_TOPIC, CAMERA_INFO, camera_info_message(types, camera, stamp, optical))]
+    if compressed:
+        jpeg = _encoded(frame.rgb, "JPEG", quality=90)
+        out.append((stamp, COLOUR_TOPIC + "/compressed", COMPRESSED,
+                    _compressed(types, jpeg, "rgb8; jpeg compressed bgr8", stamp, optical)))
+    else:
+        out.append((stamp, COLOUR_TOPIC, IMAGE, rgb_to_image(types, frame.rgb, stamp, optical)))
+    if frame.depth is not None:
+        late = stamp + depth_delay_s
+        if compressed:
+            png = COMPRESSED_DEPTH_HEADER + _encoded(depth_millimetres(frame.depth), "PNG")
+            out.append((late, DEPTH_TOPIC + "/compressedDepth", COMPRESSED,
+                        _compressed(types, png, "16UC1; compressedDepth png", late, optical)))
+        else:
+            out.append((late, DEPTH_TOPIC, IMAGE, depth_to_image(types, frame.depth, late, optical, depth_encoding)))
+    return out
+
+
 def write_bag(path: str | Path, frames, camera: PinholeCamera, *, storage: str = "ros1",
               pose_source: str = "odometry", compressed: bool = False, depth_encoding: str = "16UC1",
               odometry_per_frame: int = 4, depth_delay_s: float = 0.005) -> Path:
@@ -488,7 +536,8 @@ def write_bag(path: str | Path, frames, camera: PinholeCamera, *, storage: str =
     ``depth_encoding`` (16UC1 mm or 32FC1 m; ``compressed``: compressedDepth PNG) stamped ``depth_delay_s``
     after the colour, camera info with every frame, and poses as ``nav_msgs/Odometry`` on ``/odom`` or as
     TF ``map → odom → base_link`` (``pose_source``), ``odometry_per_frame`` samples per frame interval,
-    linear between the frames' poses. Written beside the target and moved into place when complete.
+    linear between the frames' poses; messages in time order. Written beside the target and moved into
+    place when complete.
 
     Raises:
         ValueError: an unknown storage, pose source or encoding; fewer than two frames.
@@ -499,13 +548,6 @@ def write_bag(path: str | Path, frames, camera: PinholeCamera, *, storage: str =
     from rosbags.rosbag2 import Writer as Writer2
 
     from egonav.files import temporary_name
-    from egonav.rosmsg import (
-        camera_info_message,
-        depth_to_image,
-        odometry_message,
-        rgb_to_image,
-        transform_stamped_message,
-    )
 
     if storage not in STORAGES or pose_source not in POSE_SOURCES:
         raise ValueError(f"storage must be one of {STORAGES} and pose_source one of {POSE_SOURCES}, "
@@ -516,71 +558,25 @@ def write_bag(path: str | Path, frames, camera: PinholeCamera, *, storage: str =
     target = Path(path)
     if target.exists():
         raise FileExistsError(f"{target} exists; a bag is never overwritten")
+    typestore = _typestore(storage)
+    types = typestore.types.__getitem__
+    serialise = typestore.serialize_ros1 if storage == "ros1" else typestore.serialize_cdr
+    messages = _pose_messages(types, frames, pose_source, odometry_per_frame)
+    for frame in frames:
+        messages += _image_messages(types, frame, camera, compressed, depth_encoding, depth_delay_s)
+    messages.sort(key=lambda m: m[0])
     staging_dir = target.with_name(temporary_name(f".{target.name}.writing-"))
     staging_dir.mkdir(parents=True)
     staging = staging_dir / target.name  # the bag's own files are named after it
-    typestore = _typestore(storage)
-
-    def types(name: str) -> type:
-        return typestore.types[name]
-
-    serialise = typestore.serialize_ros1 if storage == "ros1" else typestore.serialize_cdr
     try:
         writer = Writer1(staging) if storage == "ros1" else Writer2(
             staging, version=9, storage_plugin=StoragePlugin.SQLITE3 if storage == "sqlite3" else StoragePlugin.MCAP)
         with writer:
-            def topic(name: str, msgtype: str):
-                connection = writer.add_connection(name, msgtype, typestore=typestore)
-                return lambda stamp_s, msg: writer.write(connection, int(round(stamp_s * 1e9)), serialise(msg, msgtype))
-
-            colour = topic(COLOUR_TOPIC + ("/compressed" if compressed else ""), COMPRESSED if compressed else IMAGE)
-            depth = topic(DEPTH_TOPIC + ("/compressedDepth" if compressed else ""), COMPRESSED if compressed else IMAGE)
-            info = topic(INFO_TOPIC, CAMERA_INFO)
-            poses_out = topic(ODOMETRY_TOPIC if pose_source == "odometry" else "/tf",
-                              ODOMETRY if pose_source == "odometry" else TF)
-            if pose_source == "tf":  # the map frame's offset to the odometry frame, published once
-                offset = Pose2D(1.5, -0.5, 0.3)
-                static = topic("/tf_static", TF)
-                static(frames[0].timestamp_s, types(TF)(transforms=[
-                    transform_stamped_message(types, offset, frames[0].timestamp_s, "map", "odom")]))
-            times = np.array([f.timestamp_s for f in frames], dtype=float)
-            table = np.array([f.pose for f in frames], dtype=float)
-            table[:, 2] = np.unwrap(table[:, 2])
-            for k in range(len(frames) - 1):
-                for j in range(odometry_per_frame):
-                    stamp = times[k] + (times[k + 1] - times[k]) * j / odometry_per_frame
-                    x, y, yaw = (float(np.interp(stamp, times, table[:, c])) for c in range(3))
-                    pose = Pose2D(x, y, yaw)
-                    if pose_source == "odometry":
-                        poses_out(stamp, odometry_message(types, pose, stamp))
-                    else:
-                        poses_out(stamp, types(TF)(transforms=[
-                            transform_stamped_message(types, offset.inverse() @ pose, stamp, "odom", "base_link")]))
-            last = Pose2D(*table[-1])
-            if pose_source == "odometry":
-                poses_out(times[-1], odometry_message(types, last, times[-1]))
-            else:
-                poses_out(times[-1], types(TF)(transforms=[
-                    transform_stamped_message(types, offset.inverse() @ last, times[-1], "odom", "base_link")]))
-            for frame in frames:
-                stamp = float(frame.timestamp_s)
-                info(stamp, camera_info_message(types, camera, stamp, "camera_color_optical_frame"))
-                if compressed:
-                    colour(stamp, _compressed(types, _encoded(frame.rgb, "JPEG", quality=90), "rgb8; jpeg compressed bgr8",
-                                              stamp, "camera_color_optical_frame"))
-                else:
-                    colour(stamp, rgb_to_image(types, frame.rgb, stamp, "camera_color_optical_frame"))
-                if frame.depth is not None:
-                    depth_stamp = stamp + depth_delay_s
-                    if compressed:
-                        mm = np.where(np.isfinite(frame.depth), np.clip(np.nan_to_num(frame.depth) * 1e3, 0, 65535), 0)
-                        png = _encoded(mm.round().astype(np.uint16), "PNG")
-                        depth(depth_stamp, _compressed(types, bytes(COMPRESSED_DEPTH_HEADER) + png,
-                                                       "16UC1; compressedDepth png", depth_stamp,
-                                                       "camera_color_optical_frame"))
-                    else:
-                        depth(depth_stamp, depth_to_image(types, frame.depth, depth_stamp, "camera_color_optical_frame",
-                                                          depth_encoding))
+            connections = {}
+            for stamp, topic, msgtype, msg in messages:
+                if topic not in connections:
+                    connections[topic] = writer.add_connection(topic, msgtype, typestore=typestore)
+                writer.write(connections[topic], int(round(stamp * 1e9)), serialise(msg, msgtype))
         os.replace(staging, target)
     finally:
         shutil.rmtree(staging_dir, ignore_errors=True)

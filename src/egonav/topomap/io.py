@@ -38,6 +38,7 @@ __all__ = [
     "FORMAT_NAME",
     "FORMAT_VERSION",
     "MapFormatError",
+    "depth_millimetres",
     "load_topomap",
     "read_depth",
     "read_rgb",
@@ -114,10 +115,15 @@ def read_depth(path: Path) -> np.ndarray:
     return depth
 
 
+def depth_millimetres(depth: np.ndarray) -> np.ndarray:
+    """H×W metres (NaN invalid) → H×W uint16 millimetres, 0 invalid, clipped at 65.535 m."""
+    mm = np.where(np.isfinite(depth), np.clip(np.nan_to_num(depth), 0.0, _MAX_DEPTH_PNG_M) * DEPTH_PNG_SCALE, 0.0)
+    return np.round(mm).astype(np.uint16)
+
+
 def write_depth_png(path: Path, depth: np.ndarray) -> None:
     """H×W metres (NaN invalid) → 16-bit PNG in millimetres (0 invalid), the encoding read_depth reads."""
-    mm = np.where(np.isfinite(depth), np.clip(depth, 0.0, _MAX_DEPTH_PNG_M) * DEPTH_PNG_SCALE, 0.0)
-    Image.fromarray(np.round(mm).astype(np.uint16)).save(path)
+    Image.fromarray(depth_millimetres(depth)).save(path)
 
 
 def save_topomap(topomap: TopoMap, map_dir: str | os.PathLike) -> Path:

@@ -23,6 +23,7 @@ import numpy as np
 
 from egonav.perception.birdseye import OBSTACLE, TRAVERSABLE
 from egonav.topomap import TopoMap
+from egonav.topomap.io import depth_millimetres
 from egonav.trace import StepTrace
 
 __all__ = ["ENTITIES", "RerunViewer"]
@@ -94,8 +95,7 @@ class RerunViewer:
         rec.set_time("time", duration=float(trace.time_s))
         self._step += 1
         rec.log("camera/rgb", rr.Image(obs.rgb).compress(jpeg_quality=JPEG_QUALITY))
-        millimetres = np.clip(np.nan_to_num(obs.depth, nan=0.0) * 1000.0, 0, 65535).astype(np.uint16)
-        rec.log("camera/depth", rr.DepthImage(millimetres, meter=1000.0))
+        rec.log("camera/depth", rr.DepthImage(depth_millimetres(obs.depth), meter=1000.0))
         if subgoal_rgb is not None and trace.subgoal_node != self._subgoal_shown:
             rec.log("camera/subgoal", rr.Image(subgoal_rgb).compress(jpeg_quality=JPEG_QUALITY))
             self._subgoal_shown = trace.subgoal_node
