@@ -23,6 +23,7 @@ length of the recording.
 from __future__ import annotations
 
 import contextlib
+import heapq
 import math
 import os
 import shutil
@@ -526,6 +527,17 @@ def _image_messages(types, frame, camera: PinholeCamera, compressed: bool, depth
     return out
 
 
+def _sorted_within(messages, window_s: float):
+    """(stamp, …) items that are in time order except for stamps up to ``window_s`` late, in time order."""
+    pending: list = []
+    for item in messages:
+        heapq.heappush(pending, (item[0], id(item), item))
+        while pending and pending[0][0] < item[0] - window_s:
+            yield heapq.heappop(pending)[2]
+    while pending:
+        yield heapq.heappop(pending)[2]
+
+
 def write_bag(path: str | Path, frames, camera: PinholeCamera, *, storage: str = "ros1",
               pose_source: str = "odometry", compressed: bool = False, depth_encoding: str = "16UC1",
               odometry_per_frame: int = 4, depth_delay_s: float = 0.005) -> Path:
@@ -561,10 +573,10 @@ def write_bag(path: str | Path, frames, camera: PinholeCamera, *, storage: str =
     typestore = _typestore(storage)
     types = typestore.types.__getitem__
     serialise = typestore.serialize_ros1 if storage == "ros1" else typestore.serialize_cdr
-    messages = _pose_messages(types, frames, pose_source, odometry_per_frame)
-    for frame in frames:
-        messages += _image_messages(types, frame, camera, compressed, depth_encoding, depth_delay_s)
-    messages.sort(key=lambda m: m[0])
+    images = (m for frame in frames for m in _image_messages(types, frame, camera, compressed, depth_encoding,
+                                                               depth_delay_s))  # made as they are written
+    messages = heapq.merge(_pose_messages(types, frames, pose_source, odometry_per_frame),
+                           _sorted_within(images, window_s=abs(depth_delay_s)), key=lambda m: m[0])
     staging_dir = target.with_name(temporary_name(f".{target.name}.writing-"))
     staging_dir.mkdir(parents=True)
     staging = staging_dir / target.name  # the bag's own files are named after it
