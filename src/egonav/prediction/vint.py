@@ -1,0 +1,103 @@
+"""ViNT in plain torch with the released model's module names (no official package, no efficientnet_pytorch).
+
+Architecture (``ViNT(context_size=5, len_traj_pred=5, learn_angle=True, obs_encoding_size=512, …)`` as the
+official ``vint.yaml`` builds it): an EfficientNet-B0 on each of the context + 1 frames (``obs_encoder``) and one
+with a 6-channel stem on the current frame stacked with the goal (``goal_encoder``; late fusion: the goal
+alone), pooled and compressed to 512-d tokens (frames oldest first, the goal last), a fixed sinusoidal
+positional encoding (a saved buffer), four pre-norm transformer encoder layers (4 heads, feed-forward
+2048, exact GELU), the flattened tokens through five Linear + ReLU layers to 32-d, a temporal-distance head
+and a 5-waypoint action head (x, y cumulatively summed; cos, sin normalised). Units are normalised, as GNM's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from egonav.prediction.efficientnet import FEATURES, EfficientNetB0
+
+__all__ = ["ViNT", "MultiLayerDecoder", "PositionalEncoding"]
+
+VINT_IMAGE_SIZE = (85, 64)  # (width, height), as the official vint.yaml
+
+
+class PositionalEncoding(nn.Module):
+    """Sinusoidal encoding added to the tokens: ``pos_enc[0, p, 2i] = sin(p·d_i)``, ``[…, 2i+1] = cos(p·d_i)``,
+    ``d_i = exp(−2i·ln 10⁴ / D)``, computed in float32 and saved with the model (a checkpoint's value wins)."""
+
+    def __init__(self, d_model: int, max_seq_len: int) -> None:
+        super().__init__()
+        position = torch.arange(max_seq_len, dtype=torch.float32).unsqueeze(1)
+        div_term = torch.exp(torch.arange(0, d_model, 2, dtype=torch.float32) * (-math.log(10000.0) / d_model))
+        pos_enc = torch.zeros(max_seq_len, d_model)
+        pos_enc[:, 0::2] = torch.sin(position * div_term)
+        pos_enc[:, 1::2] = torch.cos(position * div_term)
+        self.register_buffer("pos_enc", pos_enc.unsqueeze(0))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x + self.pos_enc[:, : x.size(1)]
+
+
+class MultiLayerDecoder(nn.Module):
+    """Positional encoding, a pre-norm transformer encoder and an MLP over the flattened tokens (ReLU after
+    every Linear, the last included). ``sa_layer`` is the template the encoder's layers were copied from: it
+    is in the checkpoints and unused."""
+
+    def __init__(self, embed_dim: int = 512, seq_len: int = 6, output_layers: tuple[int, ...] = (256, 128, 64, 32),
+                 nhead: int = 8, num_layers: int = 8, ff_dim_factor: int = 4) -> None:
+        super().__init__()
+        self.positional_encoding = PositionalEncoding(embed_dim, seq_len)
+        self.sa_layer = nn.TransformerEncoderLayer(embed_dim, nhead, ff_dim_factor * embed_dim, activation="gelu",
+                                                   batch_first=True, norm_first=True)
+        self.sa_decoder = nn.TransformerEncoder(self.sa_layer, num_layers, enable_nested_tensor=False)
+        sizes = (seq_len * embed_dim, embed_dim, *output_layers)
+        self.output_layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:]))
+
+    def forward(self, tokens: torch.Tensor) -> torch.Tensor:
+        x = self.sa_decoder(self.positional_encoding(tokens)).reshape(tokens.shape[0], -1)
+        for layer in self.output_layers:
+            x = F.relu(layer(x))
+        return x
+
+
+class ViNT(nn.Module):
+    """The ViNT network; the defaults are the released ``vint.yaml`` configuration."""
+
+    def __init__(self, context_size: int = 5, len_traj_pred: int = 5, learn_angle: bool = True,
+                 obs_encoding_size: int = 512, late_fusion: bool = False, mha_num_attention_heads: int = 4,
+                 mha_num_attention_layers: int = 4, mha_ff_dim_factor: int = 4) -> None:
+        super().__init__()
+        self.context_size, self.len_trajectory_pred, self.learn_angle = context_size, len_traj_pred, learn_angle
+        self.late_fusion, self.obs_encoding_size = late_fusion, obs_encoding_size
+        self.num_action_params = 4 if learn_angle else 2
+        self.obs_encoder = EfficientNetB0(3)
+        self.goal_encoder = EfficientNetB0(3 if late_fusion else 6)
+        self.compress_obs_enc = nn.Linear(FEATURES, obs_encoding_size)
+        self.compress_goal_enc = nn.Linear(FEATURES, obs_encoding_size)
+        self.decoder = MultiLayerDecoder(obs_encoding_size, context_size + 2, (256, 128, 64, 32),
+                                         mha_num_attention_heads, mha_num_attention_layers, mha_ff_dim_factor)
+        self.dist_predictor = nn.Sequential(nn.Linear(32, 1))
+        self.action_predictor = nn.Sequential(nn.Linear(32, len_traj_pred * self.num_action_params))
+
+    def tokens(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """(B, context + 2, D) tokens of (B, 3·(context + 1), H, W) frames (oldest first) and (B, 3, H, W) goals."""
+        batch = obs.shape[0]
+        goal_input = goal if self.late_fusion else torch.cat([obs[:, 3 * self.context_size:], goal], dim=1)
+        goal_token = self.compress_goal_enc(self.goal_encoder.pooled(goal_input)).unsqueeze(1)
+        frames = torch.cat(torch.split(obs, 3, dim=1), dim=0)  # frame-major: all batches' oldest frames first
+        obs_tokens = self.compress_obs_enc(self.obs_encoder.pooled(frames))
+        obs_tokens = obs_tokens.reshape(self.context_size + 1, batch, self.obs_encoding_size).transpose(0, 1)
+        return torch.cat([obs_tokens, goal_token], dim=1)
+
+    def forward(self, obs: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(distance (B, 1), actions (B, len_traj_pred, 4 or 2)) in normalised units."""
+        final = self.decoder(self.tokens(obs, goal))
+        dist = self.dist_predictor(final)
+        raw = self.action_predictor(final).reshape(-1, self.len_trajectory_pred, self.num_action_params)
+        xy = torch.cumsum(raw[:, :, :2], dim=1)
+        if not self.learn_angle:
+            return dist, xy
+        return dist, torch.cat([xy, F.normalize(raw[:, :, 2:], dim=-1)], dim=2)
