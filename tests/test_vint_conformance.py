@@ -82,3 +82,68 @@ def test_late_fusion_matches(golden):
         dist, action = late(torch.from_numpy(golden["lf_obs"]), torch.from_numpy(golden["lf_goal"]))
     close(dist, golden["lf_dist"])
     close(action, golden["lf_action"])
+
+
+def official_layout_checkpoint(model, path):
+    """Save as the official training loop does: the whole module pickled under 'model', its classes under the
+    official module paths (vint_train's ViNT and decoder, efficientnet_pytorch's EfficientNet and MBConvBlock)."""
+    import sys
+    import types
+
+    from egonav.prediction.efficientnet import EfficientNetB0, MBConvBlock
+    from egonav.prediction.vint import MultiLayerDecoder, PositionalEncoding
+
+    official = {ViNT: ("vint_train.models.vint.vint", "ViNT"),
+                MultiLayerDecoder: ("vint_train.models.vint.self_attention", "MultiLayerDecoder"),
+                PositionalEncoding: ("vint_train.models.vint.self_attention", "PositionalEncoding"),
+                EfficientNetB0: ("efficientnet_pytorch.model", "EfficientNet"),
+                MBConvBlock: ("efficientnet_pytorch.model", "MBConvBlock")}
+    created, classes = [], {}
+    for ours, (module, name) in official.items():
+        for part in [".".join(module.split(".")[: i + 1]) for i in range(module.count(".") + 1)]:
+            if part not in sys.modules:
+                sys.modules[part] = types.ModuleType(part)
+                created.append(part)
+        classes[ours] = type(name, (ours,), {"__module__": module})
+        setattr(sys.modules[module], name, classes[ours])
+    try:
+        for m in model.modules():
+            if type(m) in classes:
+                m.__class__ = classes[type(m)]
+        torch.save({"epoch": 7, "model": model, "optimizer": None}, path)
+    finally:
+        for m in model.modules():
+            for ours, cls in classes.items():
+                if type(m) is cls:
+                    m.__class__ = ours
+        for name in created:
+            del sys.modules[name]
+
+
+def test_an_official_pickled_checkpoint_loads_without_the_official_classes(model, golden, tmp_path):
+    import sys
+
+    from egonav.prediction.vint import load_vint
+
+    official_layout_checkpoint(model, tmp_path / "vint.pth")
+    assert "vint_train" not in sys.modules and "efficientnet_pytorch" not in sys.modules
+    loaded = load_vint(tmp_path / "vint.pth")
+    assert "vint_train" not in sys.modules and "efficientnet_pytorch" not in sys.modules
+    with torch.no_grad():
+        dist, action = loaded(torch.from_numpy(golden["obs"]), torch.from_numpy(golden["goal"]))
+    close(dist, golden["dist"])
+    close(action, golden["action"])
+
+
+def test_a_checkpoint_with_a_missing_or_misshaped_key_is_named(model, tmp_path):
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.vint import load_vint
+
+    state = dict(model.state_dict())
+    state.pop("decoder.sa_layer.norm1.bias")
+    torch.save(state, tmp_path / "missing.pt")
+    with pytest.raises(CheckpointError, match="missing keys .*decoder.sa_layer.norm1.bias"):
+        load_vint(tmp_path / "missing.pt")
+    torch.save({"obs_encoder._conv_stem.weight": torch.zeros(32, 3, 3, 3)}, tmp_path / "other.pt")
+    with pytest.raises(CheckpointError, match="not a ViNT checkpoint"):
+        load_vint(tmp_path / "other.pt")

@@ -12,14 +12,16 @@ and a 5-waypoint action head (x, y cumulatively summed; cos, sin normalised). Un
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import torch
 from torch import nn
 from torch.nn import functional as F
 
+from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_load
 from egonav.prediction.efficientnet import FEATURES, EfficientNetB0
 
-__all__ = ["ViNT", "MultiLayerDecoder", "PositionalEncoding"]
+__all__ = ["MultiLayerDecoder", "PositionalEncoding", "ViNT", "load_vint"]
 
 VINT_IMAGE_SIZE = (85, 64)  # (width, height), as the official vint.yaml
 
@@ -101,3 +103,27 @@ class ViNT(nn.Module):
         if not self.learn_angle:
             return dist, xy
         return dist, torch.cat([xy, F.normalize(raw[:, :, 2:], dim=-1)], dim=2)
+
+
+def load_vint(path: str | Path) -> ViNT:
+    """Load a ViNT checkpoint strictly: the official file (the whole model pickled under ``model``, read
+    without the official classes or efficientnet_pytorch, DataParallel unwrapped) or a plain state_dict. The
+    configuration (context size, late fusion, trajectory length, angles, encoding size) is read from the
+    tensors' shapes; every missing, unexpected or mis-shaped key is named."""
+    state = {k.removeprefix("module."): v for k, v in load_state_dict_file(path).items()}
+    try:
+        seq_len = state["decoder.positional_encoding.pos_enc"].shape[1]
+        goal_channels = state["goal_encoder._conv_stem.weight"].shape[1]
+        action_out = state["action_predictor.0.weight"].shape[0]
+        encoding = state["compress_obs_enc.weight"].shape[0]
+        heads_ff = state["decoder.sa_decoder.layers.0.linear1.weight"].shape[0] // encoding
+        layers = len({k.split(".")[3] for k in state if k.startswith("decoder.sa_decoder.layers.")})
+    except (KeyError, IndexError) as err:
+        raise CheckpointError(f"{path}: not a ViNT checkpoint (no key {err})") from None
+    late_fusion = goal_channels == 3
+    learn_angle = action_out % 4 == 0
+    model = ViNT(context_size=seq_len - 2, len_traj_pred=action_out // (4 if learn_angle else 2), learn_angle=learn_angle,
+                 obs_encoding_size=encoding, late_fusion=late_fusion, mha_num_attention_layers=layers,
+                 mha_ff_dim_factor=heads_ff)
+    strict_load(model, state, f"ViNT(context {seq_len - 2}{', late fusion' if late_fusion else ''}, {action_out} action outputs)")
+    return model.eval()
