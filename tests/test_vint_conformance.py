@@ -147,3 +147,27 @@ def test_a_checkpoint_with_a_missing_or_misshaped_key_is_named(model, tmp_path):
     torch.save({"obs_encoder._conv_stem.weight": torch.zeros(32, 3, 3, 3)}, tmp_path / "other.pt")
     with pytest.raises(CheckpointError, match="not a ViNT checkpoint"):
         load_vint(tmp_path / "other.pt")
+
+
+def test_the_vint_predictor_reads_the_third_waypoint_and_onnxruntime_agrees(model, tmp_path):
+    pytest.importorskip("onnxruntime")
+    from egonav.geometry import Pose2D
+    from egonav.prediction import PredictionConfig, make_predictor
+    from egonav.prediction.base import SubgoalQuery
+    from egonav.sim.robot import RobotConfig
+
+    torch.save(model.state_dict(), tmp_path / "vint.pt")
+    rng = np.random.default_rng(3)
+    frames = [rng.integers(0, 256, (240, 320, 3), dtype=np.uint8) for _ in range(8)]
+    goal = SubgoalQuery(rng.integers(0, 256, (240, 320, 3), dtype=np.uint8), Pose2D.identity(), Pose2D.identity())
+    results = {}
+    for runtime in ("torch", "onnxruntime"):
+        predictor = make_predictor(PredictionConfig(predictor="vint", checkpoint=str(tmp_path / "vint.pt"),
+                                                    runtime=runtime), RobotConfig().camera())
+        for i, frame in enumerate(frames):
+            predictor.push(frame, 0.25 * i)
+        results[runtime] = predictor.predict(goal)
+    ours, onnx = results["torch"], results["onnxruntime"]
+    np.testing.assert_array_equal(ours.waypoint, ours.waypoints[2])
+    np.testing.assert_allclose(onnx.waypoints[:, :2], ours.waypoints[:, :2], atol=1e-4 * 0.05)  # 1e-4 units, in m
+    assert abs(onnx.distance - ours.distance) < 1e-3

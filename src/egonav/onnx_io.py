@@ -21,6 +21,8 @@ def export_onnx(module, inputs: tuple, path: str | Path, input_names: list[str],
     with atomic_path(path) as tmp, warnings.catch_warnings():
         warnings.filterwarnings("ignore", category=DeprecationWarning, module="torch.onnx")
         warnings.filterwarnings("ignore", message=".*legacy TorchScript-based ONNX export.*")
+        warnings.filterwarnings("ignore", category=torch.jit.TracerWarning)  # shape checks traced as constants
+        warnings.filterwarnings("ignore", message="Constant folding - Only steps=1")  # strided slices stay ops
         torch.onnx.export(module.eval(), inputs, str(tmp), input_names=input_names, output_names=output_names,
                           opset_version=opset, dynamo=False, dynamic_axes=dynamic_axes)
         if metadata:

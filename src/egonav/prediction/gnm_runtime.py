@@ -1,4 +1,4 @@
-"""The GNM predictors (``gnm``, ``gnm-sim``) on the runtime ``prediction.runtime`` picks.
+"""The GNM-like predictors (``gnm``, ``gnm-sim``, ``vint``) on the runtime ``prediction.runtime`` picks.
 
 onnxruntime runs an export of the weights made once and cached by their hash (:mod:`egonav.runtime`);
 torch runs the model itself. Both give the same waypoints within 1e-4 normalised units.
@@ -15,7 +15,7 @@ from egonav.prediction.gnm_sim import SHIPPED_WEIGHTS, load_gnm_sim
 from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
 from egonav.runtime import choose_runtime
 
-__all__ = ["gnm_predictor", "gnm_sim_predictor"]
+__all__ = ["gnm_predictor", "gnm_sim_predictor", "vint_predictor"]
 
 
 def gnm_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
@@ -44,3 +44,25 @@ def gnm_sim_predictor(config: PredictionConfig | None = None, camera=None) -> Gn
     model, meta = load_gnm_sim(weights, config)
     config = dataclasses.replace(config, metres_per_unit=float(meta["metric_waypoint_spacing"]))
     return GnmPredictor(torch_runner(model), config, name="gnm-sim")
+
+
+def vint_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``vint``: a ViNT checkpoint (``config.checkpoint``: the official ``.pth`` or a
+    state_dict) on ``config.runtime``, read and preprocessed as GNM (85×64 frames at the 4 Hz spacing, oldest
+    first; the third waypoint); its context size must be the configuration's. ``camera`` is unused."""
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.vint import load_vint
+
+    name = f"vint:{Path(config.checkpoint).name}"
+
+    def load():
+        model = load_vint(config.checkpoint)
+        if model.context_size != config.context_size:
+            raise CheckpointError(f"{config.checkpoint}: the ViNT has context size {model.context_size}, the "
+                                  f"configuration {config.context_size} (prediction.context_size)")
+        return model
+
+    if choose_runtime(config.runtime, "vint") == "onnxruntime":
+        return onnx_predictor(config, name=name, path=cached_gnm_export(config.checkpoint, "vint",
+                                                                         lambda: (load(), None)))
+    return GnmPredictor(torch_runner(load()), config, name=name)
