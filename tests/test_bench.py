@@ -51,13 +51,22 @@ def test_bench_cli_rejects_unknown_names(tmp_path):
     assert result.exit_code == 2 and "unknown preset 'teleport'" in result.output
 
 
-def test_demo_writes_its_figures_and_tables(tmp_path):
-    result = CliRunner().invoke(main, ["demo", "--out", str(tmp_path)])
+def test_demo_writes_its_figures_tables_and_the_viewers_recording(tmp_path):
+    rrd = tmp_path / "demo.rrd"
+    result = CliRunner().invoke(main, ["demo", "--out", str(tmp_path), "--viewer", "rerun", "--save", str(rrd)])
     assert result.exit_code == 0, result.output
     assert "per-stage latency" in result.output and "SPL" in result.output
     assert "running egonav+ " in result.output  # the headline preset unless --preset or the file names another
     for name in ("trajectory.png", "episode.gif", "step0_debug.png", "step0_refinement.png", "tables.md"):
         assert (tmp_path / name).exists(), name
+    from rerun.chunk import RrdReader
+
+    steps = int(result.output.split(" steps; SR")[0].rsplit(" in ", 1)[1])
+    rows: dict[str, int] = {}
+    for chunk in RrdReader(rrd).stream():
+        rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    assert rows["/camera/rgb"] == rows["/status"] == rows["/map/robot"] == steps
+    assert {"/grid/w_star", "/planner/chosen", "/map/route", "/map/edges", "/camera/subgoal"} <= set(rows)
 
 
 def test_bench_with_an_oracle_records_it_and_the_failure_cause(tmp_path):

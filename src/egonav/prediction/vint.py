@@ -21,7 +21,7 @@ from torch.nn import functional as F
 from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_load
 from egonav.prediction.efficientnet import FEATURES, EfficientNetB0
 
-__all__ = ["MultiLayerDecoder", "PositionalEncoding", "ViNT", "load_vint"]
+__all__ = ["MultiLayerDecoder", "PositionalEncoding", "ViNT", "load_vint", "pre_norm_encoder"]
 
 VINT_IMAGE_SIZE = (85, 64)  # (width, height), as the official vint.yaml
 
@@ -43,6 +43,13 @@ class PositionalEncoding(nn.Module):
         return x + self.pos_enc[:, : x.size(1)]
 
 
+def pre_norm_encoder(dim: int, heads: int, ff_dim: int, layers: int) -> tuple[nn.Module, nn.Module]:
+    """(the template layer, the encoder of ``layers`` copies of it): pre-norm, exact GELU, batch first, dropout
+    0.1 (off in eval), as ViNT and NoMaD build them (the template is in their checkpoints, unused)."""
+    template = nn.TransformerEncoderLayer(dim, heads, ff_dim, activation="gelu", batch_first=True, norm_first=True)
+    return template, nn.TransformerEncoder(template, layers, enable_nested_tensor=False)
+
+
 class MultiLayerDecoder(nn.Module):
     """Positional encoding, a pre-norm transformer encoder and an MLP over the flattened tokens (ReLU after
     every Linear, the last included). ``sa_layer`` is the template the encoder's layers were copied from: it
@@ -52,9 +59,7 @@ class MultiLayerDecoder(nn.Module):
                  nhead: int = 8, num_layers: int = 8, ff_dim_factor: int = 4) -> None:
         super().__init__()
         self.positional_encoding = PositionalEncoding(embed_dim, seq_len)
-        self.sa_layer = nn.TransformerEncoderLayer(embed_dim, nhead, ff_dim_factor * embed_dim, activation="gelu",
-                                                   batch_first=True, norm_first=True)
-        self.sa_decoder = nn.TransformerEncoder(self.sa_layer, num_layers, enable_nested_tensor=False)
+        self.sa_layer, self.sa_decoder = pre_norm_encoder(embed_dim, nhead, ff_dim_factor * embed_dim, num_layers)
         sizes = (seq_len * embed_dim, embed_dim, *output_layers)
         self.output_layers = nn.ModuleList(nn.Linear(a, b) for a, b in zip(sizes, sizes[1:]))
 
