@@ -1,12 +1,20 @@
-"""NoMaD's vision encoder against the official model's golden outputs (../shared/conformance, section 6.4)."""
+"""NoMaD against the official model's golden outputs (../shared/conformance, section 6.4): the vision encoder,
+the noise network, the distance head, the DDPM schedule and both sampling runs step by step."""
 
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
 
-from egonav.prediction.nomad import NoMaDVisionEncoder  # noqa: E402
-from tests.conformance import fixture, manifest, recipe_weights  # noqa: E402
+from egonav.prediction.nomad import (  # noqa: E402
+    NoMaD,
+    NoMaDVisionEncoder,
+    actions_from_deltas,
+    ddpm_schedule,
+    ddpm_step,
+    sample_actions,
+)
+from tests.conformance import checksum, fixture, manifest, recipe_weights  # noqa: E402
 
 PREFIX = "vision_encoder."
 
@@ -17,21 +25,14 @@ def golden():
 
 
 @pytest.fixture(scope="module")
-def encoder(golden):
-    """Our encoder with the recipe weights of the manifest's vision_encoder entries (each checked by its sum)."""
-    entries = manifest("nomad_state_dict_manifest.json", "nomad")
-    sums = dict(zip((k for k, _, _ in entries), golden["weights_sum_per_key"]))
-    ours = [e for e in entries if e[0].startswith(PREFIX)]
-    model = NoMaDVisionEncoder()
-    layout = [(PREFIX + k, tuple(v.shape), str(v.dtype).removeprefix("torch.")) for k, v in model.state_dict().items()]
-    assert layout == ours
-    stored = golden["pos_enc"]
-    np.testing.assert_allclose(model.positional_encoding.pos_enc.numpy(), stored, rtol=0, atol=5e-7)
-    weights = recipe_weights(ours, "R2", {PREFIX + "positional_encoding.pos_enc": stored})
-    for key, value in weights.items():
-        assert float(value.astype(np.float64).sum()) == pytest.approx(sums[key], rel=1e-9, abs=1e-9), key
-    model.load_state_dict({k.removeprefix(PREFIX): torch.from_numpy(v) for k, v in weights.items()}, strict=True)
-    return model.eval()
+def encoder(nomad):
+    return nomad.vision_encoder
+
+
+def test_our_positional_encoding_is_the_constructed_one(golden):
+    # float32 sin/cos of another torch version differ by a few ulp; a checkpoint's own buffer is what runs
+    np.testing.assert_allclose(NoMaDVisionEncoder().positional_encoding.pos_enc.numpy(), golden["pos_enc"], atol=5e-7,
+                               rtol=0)
 
 
 def close(ours, ref, atol):
@@ -60,3 +61,66 @@ def test_a_masked_goal_has_no_effect(encoder, golden):
         a = encoder(obs, torch.from_numpy(golden["goal"]), mask)
         b = encoder(obs, torch.from_numpy(golden["goal_alt"]), mask)
     assert torch.equal(a, b)
+
+
+@pytest.fixture(scope="module")
+def nomad(golden):
+    """The whole model with the recipe weights (layout and checksum checked)."""
+    entries = manifest("nomad_state_dict_manifest.json", "nomad")
+    model = NoMaD()
+    layout = [(k, tuple(v.shape), str(v.dtype).removeprefix("torch.")) for k, v in model.state_dict().items()]
+    assert layout == entries
+    weights = recipe_weights(entries, "R2", {PREFIX + "positional_encoding.pos_enc": golden["pos_enc"]})
+    assert checksum(entries, weights) == str(golden["weights_sha256"])
+    model.load_state_dict({k: torch.from_numpy(v) for k, v in weights.items()}, strict=True)
+    return model.eval()
+
+
+@pytest.mark.parametrize("t", [0, 4, 9])
+def test_the_noise_network_at_a_step(nomad, golden, t):
+    with torch.no_grad():
+        noise = nomad.noise_pred_net(torch.from_numpy(golden["sample"]), torch.tensor(t), torch.from_numpy(golden["enc_mask0"]))
+        per_sample = nomad.noise_pred_net(torch.from_numpy(golden["sample"]), torch.full((2,), t),
+                                          torch.from_numpy(golden["enc_mask0"]))
+    close(noise, golden[f"noise_pred_t{t}"], 1e-4)
+    assert torch.equal(noise, per_sample)
+
+
+def test_the_noise_network_with_a_step_per_sample_and_the_distance_head(nomad, golden):
+    with torch.no_grad():
+        noise = nomad.noise_pred_net(torch.from_numpy(golden["sample"]), torch.from_numpy(golden["timestep_mix"]),
+                                     torch.from_numpy(golden["enc_mask0"]))
+        dist = nomad.dist_pred_net(torch.from_numpy(golden["enc_mask0"]))
+    close(noise, golden["noise_pred_tmix"], 1e-4)
+    close(dist, golden["dist"], 1e-4)
+
+
+def test_the_schedule_is_the_squared_cosine_one(golden):
+    schedule = ddpm_schedule()
+    np.testing.assert_array_equal(schedule.timesteps, golden["sched_timesteps"])
+    np.testing.assert_allclose(schedule.betas, golden["sched_betas"], rtol=1e-6)
+    np.testing.assert_allclose(schedule.alphas_cumprod, golden["sched_alphas_cumprod"], rtol=1e-6)
+
+
+@pytest.mark.parametrize("run, key", [("nav", "enc_mask0"), ("explore", "enc_mask1")])
+def test_sampling_step_by_step_and_the_waypoints(nomad, golden, run, key):
+    schedule = ddpm_schedule()
+    cond = torch.from_numpy(golden[key][:1]).repeat(8, 1)
+    x = torch.from_numpy(golden["init_noise"])
+    variance = torch.from_numpy(golden["variance_noise"])
+    with torch.no_grad():
+        for i, t in enumerate(schedule.timesteps):
+            noise = nomad.noise_pred_net(x, torch.tensor(int(t)), cond)
+            close(noise, golden[f"{run}_noise_pred"][i], 3e-4)
+            x, x0 = ddpm_step(noise, int(t), x, schedule, variance[i] if t > 0 else None)
+            close(x0, golden[f"{run}_x0_pred"][i], 3e-4)
+            close(x, golden[f"{run}_trajectory"][i], 3e-4)
+        sampled = sample_actions(nomad.noise_pred_net, cond, torch.from_numpy(golden["init_noise"]), schedule, variance)
+    close(sampled, golden[f"{run}_naction"], 3e-4)
+    close(actions_from_deltas(sampled.numpy()), golden[f"{run}_action"], 1e-3)
+
+
+def test_get_action_by_hand():
+    # deltas −1 → the minimum (−2.5, −4) and +1 → the maximum (5, 4), summed over the horizon
+    waypoints = actions_from_deltas(np.array([[[-1.0, -1.0], [1.0, 1.0]]]))
+    np.testing.assert_allclose(waypoints, [[[-2.5, -4.0], [2.5, 0.0]]])

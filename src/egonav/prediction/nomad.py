@@ -1,4 +1,10 @@
-"""NoMaD in plain torch with the released model's module names (issue #25: the vision encoder so far).
+"""NoMaD in plain torch with the released model's module names (no official package, no diffusers).
+
+``NoMaD`` holds the three parts of the released ``nomad.yaml`` model: ``vision_encoder``, ``noise_pred_net``
+(diffusion_policy's ``ConditionalUnet1D(input_dim=2, global_cond_dim=256, down_dims=[64, 128, 256])``) and
+``dist_pred_net`` (256 → 64 → 16 → 1). :func:`sample_actions` is the deployment's DDPM sampling (10 steps,
+squared-cosine betas, clipped x̂₀, the "fixed small" variance) and :func:`actions_from_deltas` its
+``get_action`` (un-normalise, cumulative sum).
 
 The vision encoder (``vision_encoder.*``, the official ``NoMaD_ViNT(obs_encoding_size=256, context_size=3, 4
 heads, 4 layers, ff factor 4)`` with every BatchNorm replaced by ``GroupNorm(C // 16, C)``): an EfficientNet-B0
@@ -11,13 +17,21 @@ goal image has no effect.
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+
+import numpy as np
 import torch
 from torch import nn
 
 from egonav.prediction.efficientnet import FEATURES, EfficientNetB0, group_norm
 from egonav.prediction.vint import PositionalEncoding, pre_norm_encoder
 
-__all__ = ["NoMaDVisionEncoder"]
+__all__ = ["ACTION_MAX", "ACTION_MIN", "ConditionalUnet1D", "DdpmSchedule", "DenseNetwork", "NoMaD",
+           "NoMaDVisionEncoder", "actions_from_deltas", "ddpm_schedule", "sample_actions"]
+
+ACTION_MIN = np.array([-2.5, -4.0])  # the training data's action statistics (data_config.yaml: action_stats)
+ACTION_MAX = np.array([5.0, 4.0])
 
 
 class NoMaDVisionEncoder(nn.Module):
@@ -56,3 +70,180 @@ class NoMaDVisionEncoder(nn.Module):
         encoded = self.sa_encoder(self.positional_encoding(self.tokens(obs, goal)),
                                   src_key_padding_mask=self._ignored[mask])
         return torch.mean(encoded * self._mean_weights[mask].unsqueeze(-1), dim=1)
+
+
+class _Conv1dBlock(nn.Module):
+    """Conv1d (same length), GroupNorm, Mish; parameters under ``block.0`` and ``block.1``."""
+
+    def __init__(self, inp: int, out: int, kernel: int, groups: int = 8) -> None:
+        super().__init__()
+        self.block = nn.Sequential(nn.Conv1d(inp, out, kernel, padding=kernel // 2), nn.GroupNorm(groups, out), nn.Mish())
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.block(x)
+
+
+class _ResidualBlock(nn.Module):
+    """Two conv blocks with the condition added between them (FiLM bias, no scale) and a residual path
+    (a 1×1 convolution where the width changes)."""
+
+    def __init__(self, inp: int, out: int, cond_dim: int, kernel: int = 3, groups: int = 8) -> None:
+        super().__init__()
+        self.blocks = nn.ModuleList([_Conv1dBlock(inp, out, kernel, groups), _Conv1dBlock(out, out, kernel, groups)])
+        self.cond_encoder = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, out), nn.Unflatten(-1, (out, 1)))
+        self.residual_conv = nn.Conv1d(inp, out, 1) if inp != out else nn.Identity()
+
+    def forward(self, x: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:
+        out = self.blocks[1](self.blocks[0](x) + self.cond_encoder(cond))
+        return out + self.residual_conv(x)
+
+
+class _Resample(nn.Module):
+    """Halving (Conv1d k3 s2 p1) or doubling (ConvTranspose1d k4 s2 p1) the length; parameters under ``conv``."""
+
+    def __init__(self, dim: int, up: bool) -> None:
+        super().__init__()
+        self.conv = nn.ConvTranspose1d(dim, dim, 4, 2, 1) if up else nn.Conv1d(dim, dim, 3, 2, 1)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.conv(x)
+
+
+class _StepEmbedding(nn.Module):
+    """Sinusoidal embedding of the diffusion step: [sin | cos] of t·exp(−ln 10⁴·i / (D/2 − 1))."""
+
+    def __init__(self, dim: int) -> None:
+        super().__init__()
+        self.dim = dim
+
+    def forward(self, t: torch.Tensor) -> torch.Tensor:
+        half = self.dim // 2
+        freqs = torch.exp(torch.arange(half, device=t.device) * -(math.log(10000) / (half - 1)))
+        angles = t[:, None] * freqs[None, :]
+        return torch.cat([angles.sin(), angles.cos()], dim=-1)
+
+
+class ConditionalUnet1D(nn.Module):
+    """The noise-prediction U-Net over an action sequence (B, horizon, input_dim), conditioned on the step and
+    a global vector; module names as diffusion_policy's (registration order: mid, step encoder, up, down, final)."""
+
+    def __init__(self, input_dim: int = 2, global_cond_dim: int = 256, diffusion_step_embed_dim: int = 256,
+                 down_dims: tuple[int, ...] = (64, 128, 256), kernel_size: int = 3, n_groups: int = 8) -> None:
+        super().__init__()
+        dims = (input_dim, *down_dims)
+        stages = list(zip(dims[:-1], dims[1:]))
+        cond = diffusion_step_embed_dim + global_cond_dim
+        block = lambda a, b: _ResidualBlock(a, b, cond, kernel_size, n_groups)  # noqa: E731
+        self.mid_modules = nn.ModuleList([block(dims[-1], dims[-1]), block(dims[-1], dims[-1])])
+        embed = diffusion_step_embed_dim
+        self.diffusion_step_encoder = nn.Sequential(_StepEmbedding(embed), nn.Linear(embed, 4 * embed), nn.Mish(),
+                                                    nn.Linear(4 * embed, embed))
+        self.up_modules = nn.ModuleList(
+            nn.ModuleList([block(2 * out, inp), block(inp, inp), _Resample(inp, up=True)])
+            for inp, out in reversed(stages[1:]))
+        self.down_modules = nn.ModuleList(
+            nn.ModuleList([block(inp, out), block(out, out), _Resample(out, up=False) if k < len(stages) - 1
+                           else nn.Identity()]) for k, (inp, out) in enumerate(stages))
+        self.final_conv = nn.Sequential(_Conv1dBlock(down_dims[0], down_dims[0], kernel_size, n_groups),
+                                        nn.Conv1d(down_dims[0], input_dim, 1))
+
+    def forward(self, sample: torch.Tensor, timestep: int | torch.Tensor, global_cond: torch.Tensor) -> torch.Tensor:
+        """The predicted noise of ``sample`` (B, horizon, input_dim) at ``timestep`` (an int, a 0-d or (B,) tensor)."""
+        t = torch.as_tensor(timestep, dtype=torch.long, device=sample.device).reshape(-1).expand(sample.shape[0])
+        cond = torch.cat([self.diffusion_step_encoder(t), global_cond], dim=-1)
+        x, skips = sample.transpose(1, 2), []
+        for first, second, resample in self.down_modules:
+            x = second(first(x, cond), cond)
+            skips.append(x)
+            x = resample(x)
+        for block in self.mid_modules:
+            x = block(x, cond)
+        for first, second, resample in self.up_modules:
+            x = resample(second(first(torch.cat([x, skips.pop()], dim=1), cond), cond))
+        return self.final_conv(x).transpose(1, 2)
+
+
+class DenseNetwork(nn.Module):
+    """NoMaD's temporal-distance head on the conditioning: D → D/4 → D/16 → 1 with ReLUs."""
+
+    def __init__(self, embedding_dim: int = 256) -> None:
+        super().__init__()
+        self.embedding_dim = embedding_dim
+        self.network = nn.Sequential(nn.Linear(embedding_dim, embedding_dim // 4), nn.ReLU(),
+                                     nn.Linear(embedding_dim // 4, embedding_dim // 16), nn.ReLU(),
+                                     nn.Linear(embedding_dim // 16, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.network(x.reshape(-1, self.embedding_dim))
+
+
+class NoMaD(nn.Module):
+    """The released NoMaD: vision encoder, noise-prediction U-Net, distance head."""
+
+    def __init__(self, context_size: int = 3, encoding_size: int = 256, down_dims: tuple[int, ...] = (64, 128, 256)) -> None:
+        super().__init__()
+        self.vision_encoder = NoMaDVisionEncoder(context_size, encoding_size)
+        self.noise_pred_net = ConditionalUnet1D(2, encoding_size, down_dims=down_dims)
+        self.dist_pred_net = DenseNetwork(encoding_size)
+
+
+@dataclass(frozen=True)
+class DdpmSchedule:
+    """The DDPM constants: ``timesteps`` (the inference steps, last first), float32 ``betas`` and ``alphas_cumprod``."""
+
+    timesteps: np.ndarray
+    betas: np.ndarray
+    alphas_cumprod: np.ndarray
+
+
+def ddpm_schedule(train_steps: int = 10, inference_steps: int = 10, max_beta: float = 0.999) -> DdpmSchedule:
+    """The squared-cosine ("squaredcos_cap_v2") schedule: β_i = min(1 − ᾱ(i+1)/ᾱ(i), 0.999) with
+    ᾱ(t) = cos²((t/T + 0.008)/1.008 · π/2), in float64 then float32; timesteps spaced evenly ("leading")."""
+    def alpha_bar(t: float) -> float:
+        return math.cos((t + 0.008) / 1.008 * math.pi / 2) ** 2
+
+    betas = np.array([min(1 - alpha_bar((i + 1) / train_steps) / alpha_bar(i / train_steps), max_beta)
+                      for i in range(train_steps)], dtype=np.float32)
+    alphas_cumprod = np.cumprod(1.0 - betas, dtype=np.float32)
+    ratio = train_steps // inference_steps
+    timesteps = (np.arange(inference_steps) * ratio)[::-1].astype(np.int64)
+    return DdpmSchedule(timesteps, betas, alphas_cumprod)
+
+
+def ddpm_step(noise: torch.Tensor, t: int, x: torch.Tensor, schedule: DdpmSchedule,
+              variance_noise: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+    """One reverse step from ``x`` at step ``t`` given the predicted ``noise``: (x at the previous step, the
+    clipped x̂₀). Float32, as the deployment's scheduler ("epsilon" prediction, clipped to [−1, 1])."""
+    step = len(schedule.alphas_cumprod) // len(schedule.timesteps)
+    abar = torch.tensor(schedule.alphas_cumprod[t])
+    abar_prev = torch.tensor(schedule.alphas_cumprod[t - step]) if t - step >= 0 else torch.tensor(1.0)
+    alpha, beta = abar / abar_prev, 1 - abar / abar_prev
+    x0 = ((x - (1 - abar) ** 0.5 * noise) / abar ** 0.5).clamp(-1.0, 1.0)
+    mean = (abar_prev ** 0.5 * beta / (1 - abar)) * x0 + (alpha ** 0.5 * (1 - abar_prev) / (1 - abar)) * x
+    if t > 0 and variance_noise is not None:
+        variance = torch.clamp((1 - abar_prev) / (1 - abar) * beta, min=1e-20)
+        mean = mean + variance ** 0.5 * variance_noise
+    return mean, x0
+
+
+def sample_actions(net: ConditionalUnet1D, cond: torch.Tensor, initial: torch.Tensor, schedule: DdpmSchedule,
+                   variance_noise: torch.Tensor | None = None, generator: torch.Generator | None = None) -> torch.Tensor:
+    """Normalised action deltas (S, horizon, 2) by DDPM from ``initial`` noise, conditioned on ``cond`` (S, D).
+
+    ``variance_noise`` (steps − 1, S, horizon, 2): the noise added after each step but the last (drawn from
+    ``generator`` when None)."""
+    x = initial
+    for i, t in enumerate(schedule.timesteps):
+        noise = net(x, torch.tensor(int(t)), cond)
+        z = None
+        if t > 0:
+            z = variance_noise[i] if variance_noise is not None else torch.randn(x.shape, generator=generator)
+        x, _ = ddpm_step(noise, int(t), x, schedule, z)
+    return x
+
+
+def actions_from_deltas(deltas: np.ndarray) -> np.ndarray:
+    """Normalised deltas (…, 2) in [−1, 1] → waypoints: un-normalised with the training data's action range
+    (float64), cumulatively summed over the horizon; float32 (the deployment's ``get_action``)."""
+    d = np.asarray(deltas, dtype=np.float64).reshape(len(deltas), -1, 2)
+    return np.cumsum((d + 1) / 2 * (ACTION_MAX - ACTION_MIN) + ACTION_MIN, axis=1).astype(np.float32)
