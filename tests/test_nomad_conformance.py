@@ -124,3 +124,43 @@ def test_get_action_by_hand():
     # deltas −1 → the minimum (−2.5, −4) and +1 → the maximum (5, 4), summed over the horizon
     waypoints = actions_from_deltas(np.array([[[-1.0, -1.0], [1.0, 1.0]]]))
     np.testing.assert_allclose(waypoints, [[[-2.5, -4.0], [2.5, 0.0]]])
+
+
+def test_the_released_state_dict_loads_strictly_and_bad_files_are_named(nomad, tmp_path):
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.nomad import load_nomad
+
+    torch.save({f"module.{k}": v for k, v in nomad.state_dict().items()}, tmp_path / "nomad.pth")  # DataParallel
+    loaded = load_nomad(tmp_path / "nomad.pth")
+    assert all(torch.equal(a, b) for a, b in zip(loaded.state_dict().values(), nomad.state_dict().values()))
+    state = dict(nomad.state_dict())
+    state.pop("noise_pred_net.final_conv.1.bias")
+    torch.save(state, tmp_path / "missing.pth")
+    with pytest.raises(CheckpointError, match="missing keys .*final_conv.1.bias"):
+        load_nomad(tmp_path / "missing.pth")
+
+
+def test_the_nomad_predictor_samples_repeatably_after_a_reset(nomad, tmp_path):
+    from egonav.geometry import Pose2D
+    from egonav.prediction import PredictionConfig, make_predictor
+    from egonav.prediction.base import SubgoalQuery
+    from egonav.sim.robot import RobotConfig
+
+    torch.save(nomad.state_dict(), tmp_path / "nomad.pth")
+    predictor = make_predictor(PredictionConfig(predictor="nomad", checkpoint=str(tmp_path / "nomad.pth"),
+                                                context_size=3, runtime="auto"), RobotConfig().camera())
+    rng = np.random.default_rng(4)
+    frames = [rng.integers(0, 256, (240, 320, 3), dtype=np.uint8) for _ in range(5)]
+    goal = SubgoalQuery(rng.integers(0, 256, (240, 320, 3), dtype=np.uint8), Pose2D.identity(), Pose2D.identity())
+    runs = []
+    for _ in range(2):
+        predictor.reset()
+        for i, frame in enumerate(frames):
+            predictor.push(frame, 0.25 * i)
+        runs.append(predictor.predict(goal))
+    assert runs[0].waypoints.shape == (8, 3)
+    np.testing.assert_array_equal(runs[0].waypoints, runs[1].waypoints)
+    np.testing.assert_array_equal(runs[0].waypoint, runs[0].waypoints[2])
+    with pytest.raises(ValueError, match="torch only"):
+        make_predictor(PredictionConfig(predictor="nomad", checkpoint=str(tmp_path / "nomad.pth"), context_size=3,
+                                        runtime="onnxruntime"), RobotConfig().camera())

@@ -24,6 +24,8 @@ PREDICTORS.register("gnm", "egonav.prediction.gnm_runtime:gnm_predictor", doc="G
                     needs_checkpoint=True)
 PREDICTORS.register("vint", "egonav.prediction.gnm_runtime:vint_predictor", doc="ViNT from an official or own "
                     ".pth (its waypoint head, as GNM's)", needs_checkpoint=True)
+PREDICTORS.register("nomad", "egonav.prediction.gnm_runtime:nomad_predictor", doc="NoMaD from its state_dict "
+                    "(navigation mode, DDPM sampling; context_size 3)", needs_checkpoint=True)
 PREDICTORS.register("gnm-onnx", "egonav.prediction.onnx_gnm:onnx_predictor", doc="GNM exported to ONNX "
                     "(onnxruntime)", needs_checkpoint=True)
 
@@ -38,7 +40,7 @@ class PredictionConfig(StageConfig):
         source="DESIGN.md section 4", choices=PREDICTORS.names,
     )
     checkpoint: str = param("", doc="checkpoint file for learned predictors", source="user")
-    runtime: str = runtime_param("the learned predictors (gnm, gnm-sim, vint)")
+    runtime: str = runtime_param("the learned predictors (gnm, gnm-sim, vint; nomad: torch only)")
     context_size: int = param(5, doc="past frames given to the model besides the current one",
                               source="GNM gnm.yaml context_size", lo=0, hi=32)
     context_spacing_s: float = param(0.25, doc="time between context frames (the model's training rate, 4 Hz)",

@@ -115,11 +115,12 @@ def _crop_4_3(img: np.ndarray) -> np.ndarray:
     return img[top:top + new_h] if new_h < h else img
 
 
-def resize_frame(img: np.ndarray) -> np.ndarray:
-    """RGB uint8 frame → (64, 85, 3) uint8: 4:3 centre crop, bicubic resize (the official preprocessing)."""
+def resize_frame(img: np.ndarray, size: tuple[int, int] = IMAGE_SIZE, crop: bool = True) -> np.ndarray:
+    """RGB uint8 frame → (height, width, 3) uint8 of ``size`` (width, height): 4:3 centre crop (GNM's; ``crop``)
+    and bicubic resize (the official preprocessing)."""
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
-        raise ValueError(f"GNM frames must be H×W×3 uint8, got {img.shape} {img.dtype}")
-    return np.asarray(Image.fromarray(_crop_4_3(img)).resize(IMAGE_SIZE, Image.BICUBIC))
+        raise ValueError(f"frames must be H×W×3 uint8, got {img.shape} {img.dtype}")
+    return np.asarray(Image.fromarray(_crop_4_3(img) if crop else img).resize(size, Image.BICUBIC))
 
 
 def normalise_frames(small: list[np.ndarray]) -> np.ndarray:
@@ -129,9 +130,10 @@ def normalise_frames(small: list[np.ndarray]) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate(chunks, axis=0)[None], dtype=np.float32)
 
 
-def preprocess_frames(images: list[np.ndarray]) -> np.ndarray:
-    """RGB uint8 frames → (1, 3·N, 64, 85) float32: 4:3 centre crop, bicubic resize, ImageNet normalisation."""
-    return normalise_frames([resize_frame(img) for img in images])
+def preprocess_frames(images: list[np.ndarray], size: tuple[int, int] = IMAGE_SIZE, crop: bool = True) -> np.ndarray:
+    """RGB uint8 frames → (1, 3·N, height, width) float32: 4:3 centre crop (``crop``), bicubic resize to ``size``
+    (width, height), ImageNet normalisation."""
+    return normalise_frames([resize_frame(img, size, crop) for img in images])
 
 
 def load_gnm(path: str | Path, config: PredictionConfig | None = None) -> GNM:
@@ -157,7 +159,8 @@ def load_gnm(path: str | Path, config: PredictionConfig | None = None) -> GNM:
 
 
 Runner = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
-"""(obs (1, 18, 64, 85), goal (1, 3, 64, 85)) float32 → (distance (1, 1), actions (1, 5, 4)) numpy arrays."""
+"""(obs (1, 18, 64, 85), goal (1, 3, 64, 85)) float32 → (distance (1, 1), actions (1, 5, 4)) numpy arrays (other
+networks: their frame size and context, actions (1, K, 4 or 2))."""
 
 
 def torch_runner(model: GNM, device: str = "cpu") -> Runner:
@@ -185,10 +188,14 @@ class GnmPredictor:
     once (the official deployment instead waits until its queue is full).
     """
 
-    def __init__(self, run: Runner, config: PredictionConfig | None = None, name: str = "gnm") -> None:
+    def __init__(self, run: Runner, config: PredictionConfig | None = None, name: str = "gnm",
+                 image_size: tuple[int, int] = IMAGE_SIZE, crop: bool = True) -> None:
+        """``run``: the network; ``image_size`` (width, height) and ``crop`` (GNM's 4:3 centre crop): its
+        input frames. A ``run`` with a ``reset()`` (a sampler's seed) is reset with the predictor."""
         self.run = run
         self.config = config or PredictionConfig()
         self.name = name
+        self.image_size, self.crop = image_size, crop
         self._frames: deque[tuple[float, np.ndarray, np.ndarray]] = deque()  # (time, frame, preprocessed (3, 64, 85))
         self._goals: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # id(image) → (image, preprocessed)
 
@@ -199,12 +206,14 @@ class GnmPredictor:
     def reset(self) -> None:
         self._frames.clear()
         self._goals.clear()
+        if hasattr(self.run, "reset"):
+            self.run.reset()
 
     def push(self, rgb: np.ndarray, time_s: float) -> None:
         """Keep frame ``rgb`` taken at ``time_s`` (s) for the context; it is preprocessed once, here."""
         if self._frames and time_s < self._frames[-1][0]:
             raise ValueError(f"frame time {time_s} s is earlier than the previous frame's {self._frames[-1][0]} s")
-        self._frames.append((float(time_s), rgb, normalise_frames([resize_frame(rgb)])[0]))
+        self._frames.append((float(time_s), rgb, normalise_frames([resize_frame(rgb, self.image_size, self.crop)])[0]))
         horizon = self.config.context_size * self.config.context_spacing_s + self.config.context_spacing_s
         while len(self._frames) > 1 and self._frames[1][0] <= time_s - horizon:
             self._frames.popleft()
@@ -229,7 +238,7 @@ class GnmPredictor:
         if cached is None or cached[0] is not image:
             if len(self._goals) >= GOAL_CACHE_SIZE:
                 self._goals.pop(next(iter(self._goals)))
-            cached = self._goals[id(image)] = (image, preprocess_frames([image]))
+            cached = self._goals[id(image)] = (image, preprocess_frames([image], self.image_size, self.crop))
         return cached[1]
 
     def predict(self, query: SubgoalQuery) -> WaypointPrediction:

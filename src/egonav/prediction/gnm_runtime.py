@@ -1,4 +1,4 @@
-"""The GNM-like predictors (``gnm``, ``gnm-sim``, ``vint``) on the runtime ``prediction.runtime`` picks.
+"""The GNM-like predictors (``gnm``, ``gnm-sim``, ``vint``, ``nomad``) on the runtime ``prediction.runtime`` picks.
 
 onnxruntime runs an export of the weights made once and cached by their hash (:mod:`egonav.runtime`);
 torch runs the model itself. Both give the same waypoints within 1e-4 normalised units.
@@ -15,7 +15,7 @@ from egonav.prediction.gnm_sim import SHIPPED_WEIGHTS, load_gnm_sim
 from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
 from egonav.runtime import choose_runtime
 
-__all__ = ["gnm_predictor", "gnm_sim_predictor", "vint_predictor"]
+__all__ = ["gnm_predictor", "gnm_sim_predictor", "nomad_predictor", "vint_predictor"]
 
 
 def gnm_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
@@ -66,3 +66,22 @@ def vint_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
         return onnx_predictor(config, name=name, path=cached_gnm_export(config.checkpoint, "vint",
                                                                          lambda: (load(), None)))
     return GnmPredictor(torch_runner(load()), config, name=name)
+
+
+def nomad_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``nomad``: a NoMaD state_dict (``config.checkpoint``) in navigation mode on torch
+    (its ONNX export is not built): 96×96 frames without a crop at the 4 Hz spacing, 8 DDPM samples from a
+    generator seeded at every reset, the first taken; its third waypoint × ``metres_per_unit``. Its context
+    size (3) must be the configuration's. ``camera`` is unused."""
+    from egonav.checkpoints import CheckpointError
+    from egonav.prediction.nomad import NOMAD_IMAGE_SIZE, NoMaDRunner, load_nomad
+
+    if config.runtime == "onnxruntime":
+        raise ValueError("the nomad predictor runs on torch only (prediction.runtime: torch or auto)")
+    choose_runtime("torch", "nomad")  # names what to install when torch is missing
+    model = load_nomad(config.checkpoint)
+    if model.vision_encoder.context_size != config.context_size:
+        raise CheckpointError(f"{config.checkpoint}: the NoMaD has context size {model.vision_encoder.context_size}, "
+                              f"the configuration {config.context_size} (prediction.context_size)")
+    return GnmPredictor(NoMaDRunner(model), config, name=f"nomad:{Path(config.checkpoint).name}",
+                        image_size=NOMAD_IMAGE_SIZE, crop=False)

@@ -19,16 +19,22 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
+from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_load
 from egonav.prediction.efficientnet import FEATURES, EfficientNetB0, group_norm
 from egonav.prediction.vint import PositionalEncoding, pre_norm_encoder
 
-__all__ = ["ACTION_MAX", "ACTION_MIN", "ConditionalUnet1D", "DdpmSchedule", "DenseNetwork", "NoMaD",
-           "NoMaDVisionEncoder", "actions_from_deltas", "ddpm_schedule", "sample_actions"]
+__all__ = ["ACTION_MAX", "ACTION_MIN", "NOMAD_IMAGE_SIZE", "ConditionalUnet1D", "DdpmSchedule", "DenseNetwork", "NoMaD",
+           "NoMaDRunner", "NoMaDVisionEncoder", "actions_from_deltas", "ddpm_schedule", "load_nomad", "sample_actions"]
+
+NOMAD_IMAGE_SIZE = (96, 96)  # (width, height), as the official nomad.yaml
+TRAJECTORY_LENGTH = 8  # nomad.yaml len_traj_pred
+DEPLOYMENT_SAMPLES = 8  # navigate.py --num-samples
 
 ACTION_MIN = np.array([-2.5, -4.0])  # the training data's action statistics (data_config.yaml: action_stats)
 ACTION_MAX = np.array([5.0, 4.0])
@@ -247,3 +253,46 @@ def actions_from_deltas(deltas: np.ndarray) -> np.ndarray:
     (float64), cumulatively summed over the horizon; float32 (the deployment's ``get_action``)."""
     d = np.asarray(deltas, dtype=np.float64).reshape(len(deltas), -1, 2)
     return np.cumsum((d + 1) / 2 * (ACTION_MAX - ACTION_MIN) + ACTION_MIN, axis=1).astype(np.float32)
+
+
+def load_nomad(path: str | Path) -> NoMaD:
+    """Load a NoMaD checkpoint strictly: the released file is a plain state_dict (``module.`` prefixes of
+    DataParallel training stripped); the context size is read from the positional encoding; every missing,
+    unexpected or mis-shaped key is named."""
+    state = {k.removeprefix("module."): v for k, v in load_state_dict_file(path).items()}
+    try:
+        tokens = state["vision_encoder.positional_encoding.pos_enc"].shape[1]
+        encoding = state["vision_encoder.compress_obs_enc.weight"].shape[0]
+    except (KeyError, IndexError) as err:
+        raise CheckpointError(f"{path}: not a NoMaD checkpoint (no key {err})") from None
+    model = NoMaD(context_size=tokens - 2, encoding_size=encoding)
+    strict_load(model, state, f"NoMaD(context {tokens - 2}, encoding {encoding})")
+    return model.eval()
+
+
+class NoMaDRunner:
+    """NoMaD in navigation mode as a predictor's network: (obs, goal) → (distance, waypoints (1, 8, 2)).
+
+    The goal is used (mask 0); ``samples`` action sequences are drawn by DDPM from a generator seeded with
+    ``seed`` at every :meth:`reset` (the deployment draws unseeded noise; a seed makes episodes repeatable) and
+    the first is taken, un-normalised and summed as the deployment does."""
+
+    def __init__(self, model: NoMaD, samples: int = DEPLOYMENT_SAMPLES, seed: int = 0) -> None:
+        from egonav.runtime import apply_torch_threads
+
+        apply_torch_threads()
+        self.model, self.samples, self.seed = model.eval(), samples, seed
+        self.schedule = ddpm_schedule()
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def reset(self) -> None:
+        self.generator.manual_seed(self.seed)
+
+    @torch.no_grad()
+    def __call__(self, obs: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cond = self.model.vision_encoder(torch.from_numpy(obs), torch.from_numpy(goal), torch.zeros(1, dtype=torch.long))
+        dist = self.model.dist_pred_net(cond)
+        initial = torch.randn((self.samples, TRAJECTORY_LENGTH, 2), generator=self.generator)
+        deltas = sample_actions(self.model.noise_pred_net, cond.repeat(self.samples, 1), initial, self.schedule,
+                                generator=self.generator)
+        return dist.numpy(), actions_from_deltas(deltas.numpy())[:1]
