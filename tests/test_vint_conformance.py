@@ -171,3 +171,17 @@ def test_the_vint_predictor_reads_the_third_waypoint_and_onnxruntime_agrees(mode
     np.testing.assert_array_equal(ours.waypoint, ours.waypoints[2])
     np.testing.assert_allclose(onnx.waypoints[:, :2], ours.waypoints[:, :2], atol=1e-4 * 0.05)  # 1e-4 units, in m
     assert abs(onnx.distance - ours.distance) < 1e-3
+
+
+def test_egonav_export_vint_writes_a_checked_onnx_file(model, tmp_path):
+    pytest.importorskip("onnxruntime")
+    from click.testing import CliRunner
+
+    from egonav.cli import main
+
+    torch.save(model.state_dict(), tmp_path / "vint.pt")
+    result = CliRunner().invoke(main, ["export", "vint", "--checkpoint", str(tmp_path / "vint.pt"), "--out",
+                                       str(tmp_path / "vint.onnx")])
+    assert result.exit_code == 0, result.output
+    gap = float(result.output.rsplit("max |difference| ", 1)[1])
+    assert gap < 1e-3 and (tmp_path / "vint.onnx").stat().st_size > 80e6  # the weights the forward pass uses, float32

@@ -171,6 +171,21 @@ def export_gnm(checkpoint: str, out_file: Path) -> None:
                f"{check_gnm_export(model, out_file):.2e}")
 
 
+@export_group.command("vint")
+@path_option("--checkpoint", required=True, dir_okay=False, exists=True, help="A ViNT checkpoint: the official .pth or a state_dict.")
+@path_option("--out", "out_file", required=True, dir_okay=False)
+def export_vint(checkpoint: Path, out_file: Path) -> None:
+    """Write a ViNT checkpoint as ONNX (inputs obs, goal; outputs distance, actions) checked against torch."""
+    from egonav.prediction.onnx_gnm import check_gnm_export, export_gnm_onnx
+    from egonav.prediction.vint import load_vint
+
+    require_writable(out_file)
+    model = load_vint(checkpoint)
+    export_gnm_onnx(model, out_file)
+    click.echo(f"wrote {out_file}; onnxruntime vs torch on a random input: max |difference| "
+               f"{check_gnm_export(model, out_file):.2e}")
+
+
 @export_group.command("dformerv2")
 @path_option("--checkpoint", required=True, dir_okay=False, exists=True, help="An official DFormerv2 checkpoint (.pth).")
 @click.option("--input-size", default="240x320", show_default=True, help="HxW the exported model runs at.")

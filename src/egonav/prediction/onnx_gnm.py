@@ -1,4 +1,5 @@
-"""GNM as ONNX: export from the torch model and run with onnxruntime (CPU by default).
+"""GNM (and ViNT, which takes the same inputs) as ONNX: export from the torch model and run with onnxruntime
+(CPU by default).
 
 An export may record the model's metres per output unit in its metadata (``metres_per_unit``; the
 gnm-sim weights carry their training data's waypoint spacing); the predictor then uses it instead of
