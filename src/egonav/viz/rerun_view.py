@@ -38,6 +38,18 @@ FREE_PATHS_SHOWN = 60  # of the library's free paths, evenly chosen
 JPEG_QUALITY = 85  # camera and subgoal images are logged JPEG-compressed (a recording of 300 steps at 320×240: about 30 MB)
 
 
+def _viewer_executable() -> str:
+    """The rerun viewer that came with rerun-sdk: on PATH, or beside this Python (an environment not activated)."""
+    import shutil
+    import sys
+
+    found = shutil.which("rerun") or shutil.which("rerun", path=str(Path(sys.executable).parent))
+    if found is None:
+        raise FileNotFoundError("no rerun viewer executable found (rerun-sdk installs one as 'rerun'); "
+                                "without a display, write the recording with --save FILE.rrd instead")
+    return found
+
+
 def _map_xy(xy: np.ndarray) -> np.ndarray:
     """World (x, y) → rerun's 2-D view (y grows downward): north up."""
     return np.column_stack([xy[..., 0], -xy[..., 1]]) if xy.ndim == 2 else np.array([xy[0], -xy[1]])
@@ -68,7 +80,7 @@ class RerunViewer:
         self._rr = rr
         self.rec = rr.RecordingStream(application_id)
         if spawn:
-            self.rec.spawn(connect=save_path is None)
+            rr.spawn(connect=save_path is None, executable_path=_viewer_executable(), recording=self.rec)
             if save_path is not None:  # both: the viewer's default address and the file
                 self.rec.set_sinks(rr.GrpcSink(), rr.FileSink(str(save_path)))
         elif save_path is not None:
@@ -163,6 +175,14 @@ class RerunViewer:
                                                   colors=[20, 20, 20]))
 
     def close(self) -> None:
-        """Flush everything and close the file (its footer written) or the connection to the viewer."""
-        self.rec.flush()
-        self.rec.disconnect()
+        """Flush everything and close the file (its footer written) or the connection to the viewer.
+
+        Raises:
+            ValueError: the viewer window could not be reached (no display: use ``save_path``)."""
+        try:
+            self.rec.flush()
+        except RuntimeError as err:
+            raise ValueError(f"the rerun viewer could not be reached ({err}); on a machine without a display write "
+                             "the recording with --save FILE.rrd and open it elsewhere with `rerun FILE.rrd`") from None
+        finally:
+            self.rec.disconnect()
