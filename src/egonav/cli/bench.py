@@ -15,7 +15,7 @@ __all__ = ["bench", "demo", "navigate", "report"]
 
 DEFAULT_PRESETS = ("placenav", "placenav-falco", "egonav")
 _PREDICTOR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a predictor of "
-                   "egonav.prediction.PREDICTORS (map-poses, gnm-sim, gnm:PATH, gnm-onnx:PATH, …)")
+                   "egonav.prediction.PREDICTORS (map-poses, gnm-sim, gnm:PATH, gnm-onnx:PATH, vint:PATH, nomad:PATH, …)")
 _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a descriptor backend of "
              "egonav.vpr.DESCRIPTORS (hog, thumbnail, vpr-sim, mixvpr:PATH, …)")
 

@@ -48,8 +48,9 @@ def gnm_sim_predictor(config: PredictionConfig | None = None, camera=None) -> Gn
 
 def vint_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
     """Registry factory of ``vint``: a ViNT checkpoint (``config.checkpoint``: the official ``.pth`` or a
-    state_dict) on ``config.runtime``, read and preprocessed as GNM (85×64 frames at the 4 Hz spacing, oldest
-    first; the third waypoint); its context size must be the configuration's. ``camera`` is unused."""
+    state_dict) on ``config.runtime``: 85×64 frames resized without a crop (the deployment's
+    ``transform_images``) at the 4 Hz spacing, oldest first; the third waypoint × ``metres_per_unit``; its
+    context size must be the configuration's. ``camera`` is unused."""
     from egonav.checkpoints import CheckpointError
     from egonav.prediction.vint import load_vint
 
@@ -64,8 +65,8 @@ def vint_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
 
     if choose_runtime(config.runtime, "vint") == "onnxruntime":
         return onnx_predictor(config, name=name, path=cached_gnm_export(config.checkpoint, "vint",
-                                                                         lambda: (load(), None)))
-    return GnmPredictor(torch_runner(load()), config, name=name)
+                                                                         lambda: (load(), None)), crop=False)
+    return GnmPredictor(torch_runner(load()), config, name=name, crop=False)
 
 
 def nomad_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:

@@ -53,15 +53,16 @@ def _runner(session) -> Runner:
 
 
 def onnx_predictor(config: PredictionConfig, camera=None, threads: int | None = None, name: str | None = None,
-                   path: str | Path | None = None) -> GnmPredictor:
+                   path: str | Path | None = None, crop: bool = True) -> GnmPredictor:
     """A GnmPredictor on the ONNX file ``path`` (default ``config.checkpoint``); its recorded metres per unit,
-    if any, win over the configuration's (``camera`` is unused: the registry's signature)."""
+    if any, win over the configuration's (``camera`` is unused: the registry's signature); ``crop``: GNM's 4:3
+    centre crop of the frames."""
     path = path or config.checkpoint
     session = ort_session(path, threads)
     recorded = session.get_modelmeta().custom_metadata_map.get(METRES_PER_UNIT_KEY)
     if recorded is not None:
         config = dataclasses.replace(config, metres_per_unit=float(recorded))
-    return GnmPredictor(_runner(session), config, name=name or f"gnm-onnx:{Path(path).name}")
+    return GnmPredictor(_runner(session), config, name=name or f"gnm-onnx:{Path(path).name}", crop=crop)
 
 
 def cached_gnm_export(weights: str | Path, kind: str, load: Callable[[], tuple[GNM, float | None]]) -> Path:
