@@ -25,7 +25,8 @@ from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_loa
 from egonav.prediction import PredictionConfig
 from egonav.prediction.base import SubgoalQuery, WaypointPrediction
 
-__all__ = ["GNM", "GnmPredictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner"]
+__all__ = ["GNM", "GnmPredictor", "load_gnm", "normalise_frames", "preprocess_frames", "resize_frame", "torch_runner",
+           "waypoint_actions"]
 
 IMAGE_SIZE = (85, 64)  # (width, height)
 GOAL_CACHE_SIZE = 8  # preprocessed subgoal images kept (the route's next few views)
@@ -69,6 +70,14 @@ def mobilenet_v2_features(in_channels: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+def waypoint_actions(raw: torch.Tensor, length: int, learn_angle: bool) -> torch.Tensor:
+    """The action head's (B, length·(4 or 2)) output → (B, length, 4 or 2) waypoints: x, y summed over the
+    sequence, (cos, sin) L2-normalised (GNM's and ViNT's reading)."""
+    raw = raw.reshape(-1, length, 4 if learn_angle else 2)
+    xy = torch.cumsum(raw[:, :, :2], dim=1)
+    return torch.cat([xy, F.normalize(raw[:, :, 2:], dim=-1)], dim=2) if learn_angle else xy
+
+
 class GNM(nn.Module):
     """The GNM network; ``GNM(5, 5, True, 1024, 1024)`` is the released configuration."""
 
@@ -96,12 +105,8 @@ class GNM(nn.Module):
     def forward(self, obs: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(distance (B, 1), actions (B, len_traj_pred, 4 or 2)) in normalised units."""
         z = self.encode(obs, goal)
-        dist = self.dist_predictor(z)
-        raw = self.action_predictor(z).reshape(-1, self.len_trajectory_pred, self.num_action_params)
-        xy = torch.cumsum(raw[:, :, :2], dim=1)
-        if not self.learn_angle:
-            return dist, xy
-        return dist, torch.cat([xy, F.normalize(raw[:, :, 2:], dim=-1)], dim=2)
+        return self.dist_predictor(z), waypoint_actions(self.action_predictor(z), self.len_trajectory_pred,
+                                                        self.learn_angle)
 
 
 def _crop_4_3(img: np.ndarray) -> np.ndarray:

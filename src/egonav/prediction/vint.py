@@ -20,6 +20,7 @@ from torch.nn import functional as F
 
 from egonav.checkpoints import CheckpointError, load_state_dict_file, strict_load
 from egonav.prediction.efficientnet import FEATURES, EfficientNetB0
+from egonav.prediction.gnm import waypoint_actions
 
 __all__ = ["MultiLayerDecoder", "PositionalEncoding", "ViNT", "load_vint", "pre_norm_encoder"]
 
@@ -102,12 +103,8 @@ class ViNT(nn.Module):
     def forward(self, obs: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(distance (B, 1), actions (B, len_traj_pred, 4 or 2)) in normalised units."""
         final = self.decoder(self.tokens(obs, goal))
-        dist = self.dist_predictor(final)
-        raw = self.action_predictor(final).reshape(-1, self.len_trajectory_pred, self.num_action_params)
-        xy = torch.cumsum(raw[:, :, :2], dim=1)
-        if not self.learn_angle:
-            return dist, xy
-        return dist, torch.cat([xy, F.normalize(raw[:, :, 2:], dim=-1)], dim=2)
+        return self.dist_predictor(final), waypoint_actions(self.action_predictor(final), self.len_trajectory_pred,
+                                                            self.learn_angle)
 
 
 def load_vint(path: str | Path) -> ViNT:
