@@ -207,19 +207,18 @@ class FalcoPlanner:
         blocked = lookup.path_cells[:, cells] @ counts.astype(np.float32) if len(cells) else np.zeros(len(lookup.group))
         free = (np.asarray(blocked).ravel() < params.tolerance) & lookup.in_view
         k = min(int(np.searchsorted(lookup.ranges, min(rho, lookup.ranges[-1]))), len(lookup.ranges) - 1)
-        at_goal_range = lookup.samples[:, k]
-        d2 = ((at_goal_range - wp) ** 2).sum(axis=1)
-        delta = np.abs((lookup.heading_deg[:, k] - bearing + 180.0) % 360.0 - 180.0)
+        candidates = np.flatnonzero(free)  # the likelihood of a blocked path is 0: only the free ones are scored
+        d2 = ((lookup.samples[candidates, k] - wp) ** 2).sum(axis=1)
+        delta = np.abs((lookup.heading_deg[candidates, k] - bearing + 180.0) % 360.0 - 180.0)
         direction = np.clip(1.0 - (c.direction_weight * delta) ** 0.25, 0.0, None)
-        likelihood = np.where(free, np.exp(-d2 / (2.0 * c.goal_sigma_m**2)) * direction, 0.0)
-        rot_index = np.repeat(np.arange(len(lookup.rotations_deg)), len(lookup.group) // len(lookup.rotations_deg))
-        scores = np.zeros((len(lookup.rotations_deg), NUM_GROUPS))
-        np.add.at(scores, (rot_index, lookup.group), likelihood)
+        likelihood = np.exp(-d2 / (2.0 * c.goal_sigma_m**2)) * direction
+        scores = np.bincount(lookup.candidate[candidates], likelihood, minlength=lookup.num_candidates)
+        scores = scores.reshape(len(lookup.rotations_deg), NUM_GROUPS)
         if self._last is not None:
             rot, grp = self._last
-            hit = np.flatnonzero(np.isclose(lookup.rotations_deg, rot))
-            if len(hit):
-                scores[hit[0], grp] *= 1.0 + c.hysteresis
+            hit = lookup.rotation_index(rot)
+            if hit is not None:
+                scores[hit, grp] *= 1.0 + c.hysteresis
         best = int(np.argmax(scores))
         if scores.flat[best] <= 0.0:
             return None

@@ -63,7 +63,8 @@ class PathLookup:
         grid: the robot-frame cells; path_cells: (K·343, cells) CSC, 1 where a point in the cell blocks the
         (rotation-major) path, so blocked counts are ``path_cells[:, occupied] @ counts``; samples: (K·343, M, 2) metric path samples (m);
         ranges: (M,) range of each sample along r (m); heading_deg: (K·343, M) path direction at each sample;
-        in_view: (K·343,) paths that stay inside the field of view; group: (K·343,) group id 0…6.
+        in_view: (K·343,) paths that stay inside the field of view; group: (K·343,) group id 0…6;
+        candidate: (K·343,) the (rotation, group) candidate of each path, rotation · 7 + group.
     """
 
     scale: float
@@ -75,10 +76,18 @@ class PathLookup:
     heading_deg: np.ndarray
     in_view: np.ndarray
     group: np.ndarray
+    candidate: np.ndarray
 
     @property
     def num_candidates(self) -> int:
         return len(self.rotations_deg) * NUM_GROUPS
+
+    def rotation_index(self, rotation_deg: float) -> int | None:
+        """The index of ``rotation_deg`` among the rotations (evenly spaced), or None when it is not one of them."""
+        rotations = self.rotations_deg
+        step = rotations[1] - rotations[0] if len(rotations) > 1 else 1.0
+        index = int(round((rotation_deg - rotations[0]) / step))
+        return index if 0 <= index < len(rotations) and abs(rotations[index] - rotation_deg) < 1e-6 else None
 
 
 def quantise_scale(scale: float) -> float:
@@ -137,5 +146,6 @@ def _build_lookup(scale: float, clearance_m: float, cell_m: float, hfov_deg: flo
                           shape=(num_cells, num_cells)).tocsr()
     path_cells = (incidence @ dilation).tocsc()  # (paths, cells): > 0 where the cell is within the clearance
     path_cells.data[:] = 1.0
-    return PathLookup(scale, rotations, grid, path_cells, samples, ranges, heading, in_view,
-                      np.tile(groups, len(rotations)))
+    group = np.tile(groups, len(rotations))
+    candidate = np.repeat(np.arange(len(rotations)), len(groups)) * NUM_GROUPS + group
+    return PathLookup(scale, rotations, grid, path_cells, samples, ranges, heading, in_view, group, candidate)
