@@ -1,7 +1,8 @@
-"""Waypoint predictor speed on this machine (batch 1): GNM in torch and onnxruntime, and the weight-free default.
+"""Waypoint predictor speed on this machine (batch 1): GNM and ViNT in torch and onnxruntime, NoMaD's navigation
+step (encoder, 8 samples × 10 DDPM steps) in torch, and the weight-free default.
 
 Usage: python benchmarks/prediction_speed.py [--threads 2]
-GNM runs with untrained weights: the arithmetic, and so the time, equals the released model's.
+The networks run with untrained weights: the arithmetic, and so the time, equals the released models'.
 """
 
 from __future__ import annotations
@@ -46,6 +47,21 @@ def main() -> None:
         path = export_gnm_onnx(model, Path(tmp) / "gnm.onnx")
         run_ort = onnx_runner(path, threads=args.threads)
         rows.append((f"GNM forward, onnxruntime ({args.threads} threads)", time_ms(lambda: run_ort(obs, goal), 30)[0], "report"))
+        from egonav.prediction.vint import ViNT
+
+        vint = ViNT().eval()
+        run_vint = torch_runner(vint)
+        rows.append((f"ViNT forward, torch ({args.threads} threads)", time_ms(lambda: run_vint(obs, goal), 20)[0], "report"))
+        vint_ort = onnx_runner(export_gnm_onnx(vint, Path(tmp) / "vint.onnx"), threads=args.threads)
+        rows.append((f"ViNT forward, onnxruntime ({args.threads} threads)", time_ms(lambda: vint_ort(obs, goal), 20)[0],
+                     "report"))
+    from egonav.prediction.nomad import NOMAD_IMAGE_SIZE, NoMaD, NoMaDRunner
+
+    nomad = NoMaDRunner(NoMaD().eval())
+    nomad_obs = preprocess_frames([query.image] * 4, NOMAD_IMAGE_SIZE, crop=False)
+    nomad_goal = preprocess_frames([query.image], NOMAD_IMAGE_SIZE, crop=False)
+    rows.append((f"NoMaD navigation step (8 samples, 10 steps), torch ({args.threads} threads)",
+                 time_ms(lambda: nomad(nomad_obs, nomad_goal), 10)[0], "report"))
     predictor = GnmPredictor(run_torch)
     for i in range(6):
         predictor.push(query.image, 0.25 * i)
