@@ -132,6 +132,8 @@ class EgoNavAgent:
         self._map_yaw_offset: float | None = None  # map heading − dead-reckoned heading, where a tracker estimates it
         self._blocked_cycles = 0
         self._arrival_cycles = 0
+        self._pushed_s: float | None = None  # the time of the frame last given to the predictor
+        self._current: Observation | None = None
         self._reset_error = None
 
     def _replan(self, node: int) -> None:
@@ -143,6 +145,11 @@ class EgoNavAgent:
             extra["prior_heading_rad"] = self._dead_reckoned.yaw + self._map_yaw_offset
         self.tracker = self.tracker_factory(path, self.nodes, self.config.localization,
                                             path_views=views_along(self.topomap, path), topomap=self.topomap, **extra)
+        if getattr(self.tracker, "needs_distances", False):
+            if not hasattr(self.predictor, "distances"):
+                raise ValueError(f"the {self.config.localization.tracker} tracker needs a predictor with a distance "
+                                 f"head (gnm, gnm-sim, vint, nomad); {self.predictor.name} has none")
+            self.tracker.distances = self._temporal_distances
 
     # --------------------------------------------------------------------------------------- step
     def step(self, obs: Observation, *, now_s: float | None = None) -> tuple[Command, StepTrace]:
@@ -161,6 +168,7 @@ class EgoNavAgent:
         fault = self.guard.check(obs, moving=moving, now_s=now_s)
         if fault is not None:
             return self._hold(obs, fault, ms)
+        self._current = obs
         descriptor = self.vpr.describe([obs.rgb])[0]
         if self.tracker is None:
             self._replan(self.localizer.match(descriptor[None]).node)
@@ -195,6 +203,17 @@ class EgoNavAgent:
         self._last_command = command
         return command, StepTrace(obs.time_s, Phase.TRACKING, command, track, stage_ms=ms, **trace_parts)
 
+    def _push(self, obs: Observation) -> None:
+        """Give the predictor the current frame, once per observation."""
+        if self._pushed_s != obs.time_s:
+            self.predictor.push(obs.rgb, obs.time_s)
+            self._pushed_s = obs.time_s
+
+    def _temporal_distances(self, views: list[int]) -> np.ndarray:
+        """The predictor's temporal distance from the current frame to each map view (a distance tracker's input)."""
+        self._push(self._current)
+        return self.predictor.distances([self.topomap.views[v].rgb for v in views])
+
     def _motion(self, obs: Observation) -> Motion:
         """The motion since the last cycle: the odometry increment where both readings exist, else the last
         command dead-reckoned over one period."""
@@ -216,6 +235,7 @@ class EgoNavAgent:
         Time that went backwards (a restarted camera) also clears the predictor's frame history."""
         if fault.kind == "time-backwards":
             self.predictor.reset()
+            self._pushed_s = None
         self.follower.reset()
         self._last_command = Command.stop()
         return self._last_command, StepTrace(obs.time_s, Phase.HOLDING, self._last_command, stage_ms=ms,
@@ -265,6 +285,7 @@ class EgoNavAgent:
         if result.relocalized_node is not None:
             self._replan(result.relocalized_node)
             self.predictor.reset()
+            self._pushed_s = None
         command = result.command or Command.stop()
         self.follower.v = command.v_mps
         self._last_command = command
@@ -298,7 +319,7 @@ class EgoNavAgent:
         c = self.config
         t = time.perf_counter()
         matched, subgoal, subgoal_view = self._poses(track)
-        self.predictor.push(obs.rgb, obs.time_s)
+        self._push(obs)
         # within the compass's range the matched image tells the heading; beyond it the commanded turn does
         compass = track.pose is None and abs(self._turned_rad) < c.prediction.compass_range_rad
         if compass:

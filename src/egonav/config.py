@@ -84,10 +84,10 @@ _NO_REFINEMENT = {"refinement.enabled": False, "modulation.enabled": False}
 _FIXED_FALCO = {"modulation.enabled": False}
 _DIRECT = {"planner.kind": "direct", **_NO_REFINEMENT}
 
-# GNM's deployment: the closest node within ±4 of the last one (its --radius), the next node as subgoal, no
-# filtering. Closeness is VPR similarity (the official code uses GNM's temporal distance).
-_GNM_RETRIEVAL = {"localization.window_behind_nodes": 4, "localization.window_ahead_nodes": 4,
-                  "localization.lookahead_nodes": 1}
+# GNM's deployment: the closest node by GNM's temporal distance within ±4 of the last one (its --radius), the
+# next node as subgoal when closer than 3 (its --close-threshold), no filtering; the shipped simulator-trained GNM
+# unless --predictor names another model with a distance head (the official gnm:PATH, vint:PATH, nomad:PATH).
+_GNM_RETRIEVAL = {"localization.tracker": "temporal-distance", "prediction.predictor": "gnm-sim"}
 
 # PlaceNav's Bayesian querier in place of its sliding window (its own best configuration).
 _BAYES = {**_NO_FILTERING, "localization.tracker": "bayes"}

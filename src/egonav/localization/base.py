@@ -25,6 +25,9 @@ TRACKERS.register("window", "egonav.localization.window:PathTracker",
                   doc="VPR over a sliding window along Γ, the clamp m = max(m_raw, m_prev), the jump test")
 TRACKERS.register("bayes", "egonav.localization.bayes:BayesTracker",
                   doc="PlaceNav's topological Bayesian filter over Γ (uniform transition window, exp(−λd))")
+TRACKERS.register("temporal-distance", "egonav.localization.temporal:TemporalDistanceTracker",
+                  doc="the official GNM/ViNT/NoMaD loop: the closest node by the predictor's temporal distance "
+                      "within a radius of the last one, the next node as subgoal when close")
 TRACKERS.register("odometry", "egonav.localization.odometry:OdometryTracker",
                   doc="belief along Γ moved by odometry, VPR of the views facing the heading, metric pose")
 
@@ -70,10 +73,17 @@ class LocalizationConfig(StageConfig):
 
     tracker: str = param(
         "window", doc="tracker along Γ, a name of egonav.localization.TRACKERS (built in: 'window', VPR over a "
-        "sliding window with the clamp and jump test, the gnm preset narrowing it to GNM's ±4 nodes; 'bayes', "
-        "PlaceNav's topological Bayesian filter; 'odometry', a belief moved by wheel odometry, ours)",
+        "sliding window with the clamp and jump test; 'bayes', "
+        "PlaceNav's topological Bayesian filter; 'odometry', a belief moved by wheel odometry, ours; "
+        "'temporal-distance', the official GNM/ViNT/NoMaD loop on the predictor's distance head)",
         source="DESIGN.md presets", choices=TRACKERS.names,
     )
+    temporal_radius_nodes: int = param(4, doc="temporal-distance tracker: nodes of Γ each side of the last closest "
+                                       "node whose distance the predictor estimates", unit="nodes",
+                                       source="GNM/ViNT/NoMaD navigate.py --radius 4", lo=0, hi=100)
+    close_threshold: float = param(3.0, doc="temporal-distance tracker: below this predicted distance the subgoal "
+                                   "is the next node", unit="predicted time steps",
+                                   source="GNM/ViNT/NoMaD navigate.py --close-threshold 3", lo=0.0, hi=100.0)
     window_behind_nodes: int = param(2, doc="nodes behind the last index searched by the window matcher",
                                      source="PlaceNav window radius 2", lo=0, hi=100)
     window_ahead_nodes: int = param(

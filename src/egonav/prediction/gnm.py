@@ -29,7 +29,7 @@ __all__ = ["GNM", "GnmPredictor", "load_gnm", "normalise_frames", "preprocess_fr
            "waypoint_actions"]
 
 IMAGE_SIZE = (85, 64)  # (width, height)
-GOAL_CACHE_SIZE = 8  # preprocessed subgoal images kept (the route's next few views)
+GOAL_CACHE_SIZE = 16  # preprocessed subgoal images kept (the route's next few views; a temporal-distance window's 10)
 IMAGENET_MEAN = np.array([0.485, 0.456, 0.406], dtype=np.float32)
 IMAGENET_STD = np.array([0.229, 0.224, 0.225], dtype=np.float32)
 _SETTING = ((1, 16, 1, 1), (6, 24, 2, 2), (6, 32, 3, 2), (6, 64, 4, 2), (6, 96, 3, 1), (6, 160, 3, 2), (6, 320, 1, 1))
@@ -246,8 +246,18 @@ class GnmPredictor:
             cached = self._goals[id(image)] = (image, preprocess_frames([image], self.image_size, self.crop))
         return cached[1]
 
+    def _obs(self) -> np.ndarray:
+        return np.concatenate([self._frames[i][2] for i in self._context_picks()])[None]
+
+    def distances(self, images: list[np.ndarray]) -> np.ndarray:
+        """The network's temporal distance from the current context to each goal image (one batch)."""
+        obs, goals = self._obs(), np.concatenate([self._goal(image) for image in images])
+        if hasattr(self.run, "distances"):
+            return np.asarray(self.run.distances(obs, goals)).ravel()
+        return np.asarray(self.run(np.repeat(obs, len(images), axis=0), goals)[0]).ravel()
+
     def predict(self, query: SubgoalQuery) -> WaypointPrediction:
-        obs = np.concatenate([self._frames[i][2] for i in self._context_picks()])[None]
+        obs = self._obs()
         dist, actions = self.run(obs, self._goal(query.image))
         a = np.asarray(actions[0], dtype=np.float64)
         xy = a[:, :2] * self.config.metres_per_unit

@@ -289,6 +289,14 @@ class NoMaDRunner:
         self.generator.manual_seed(self.seed)
 
     @torch.no_grad()
+    def distances(self, obs: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """(B,) temporal distances from one context (1, 12, 96, 96) to B goals (B, 3, 96, 96), goals used."""
+        batch = goals.shape[0]
+        cond = self.model.vision_encoder(torch.from_numpy(np.repeat(obs, batch, axis=0)), torch.from_numpy(goals),
+                                         torch.zeros(batch, dtype=torch.long))
+        return self.model.dist_pred_net(cond).numpy().ravel()
+
+    @torch.no_grad()
     def __call__(self, obs: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         cond = self.model.vision_encoder(torch.from_numpy(obs), torch.from_numpy(goal), torch.zeros(1, dtype=torch.long))
         dist = self.model.dist_pred_net(cond)
