@@ -92,10 +92,12 @@ def test_map_describe_and_vpr_embed(loop_recording, tmp_path):
 def test_config_show_prints_the_values_the_gnm_preset_runs_with():
     result = CliRunner().invoke(main, ["config", "show", "--preset", "gnm"])
     assert result.exit_code == 0, result.output
-    shown = yaml.safe_load(result.output)["localization"]
-    assert (shown["window_behind_nodes"], shown["window_ahead_nodes"], shown["lookahead_nodes"]) == (4, 4, 1)
-    assert not shown["filtering"] and "window_ahead_nodes: 4  # " in result.output
-    assert "source: preset gnm (default 8:" in result.output
+    shown = yaml.safe_load(result.output)
+    localization = shown["localization"]
+    assert localization["tracker"] == "temporal-distance" and not localization["filtering"]
+    assert (localization["temporal_radius_nodes"], localization["close_threshold"]) == (4, 3.0)  # navigate.py's
+    assert shown["prediction"]["predictor"] == "gnm-sim"
+    assert "source: preset gnm (default 'window':" in result.output
 
 
 def test_bench_runs_a_configuration_file_and_its_records_name_it(tmp_path):

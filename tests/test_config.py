@@ -47,8 +47,8 @@ def test_yaml_round_trip_of_every_preset(name, tmp_path):
 def test_presets_follow_the_design_table():
     gnm, placenav, pf = preset("gnm"), preset("placenav"), preset("placenav-falco")
     assert gnm.planner.kind == "direct" and not gnm.localization.filtering
-    assert (gnm.localization.window_behind_nodes, gnm.localization.window_ahead_nodes) == (4, 4)
-    assert gnm.localization.lookahead_nodes == 1
+    assert gnm.localization.tracker == "temporal-distance" and gnm.prediction.predictor == "gnm-sim"
+    assert (gnm.localization.temporal_radius_nodes, gnm.localization.close_threshold) == (4, 3.0)
     assert placenav.localization.tracker == "window" and not placenav.refinement.enabled
     assert pf.planner.kind == "falco" and not pf.modulation.enabled and not pf.refinement.enabled
     assert preset("egonav-refine").refinement.enabled and not preset("egonav-refine").modulation.enabled
@@ -186,8 +186,8 @@ def test_the_dump_names_what_set_each_overridden_value(tmp_path):
     lines = dump_config(resolved.config, resolved.sources).splitlines()
     ahead = next(line for line in lines if line.strip().startswith("window_ahead_nodes:"))
     assert ahead.startswith("  window_ahead_nodes: 9") and f"source: {path} (default 8:" in ahead
-    behind = next(line for line in lines if line.strip().startswith("window_behind_nodes:"))
-    assert behind.startswith("  window_behind_nodes: 4") and "source: preset gnm (default 2:" in behind
+    tracker = next(line for line in lines if line.strip().startswith("tracker:"))
+    assert tracker.startswith("  tracker: temporal-distance") and "source: preset gnm (default 'window':" in tracker
 
 
 def test_the_digest_tells_configurations_apart():

@@ -57,7 +57,7 @@ def test_without_the_predictors_distances_it_refuses_to_run():
         tracker().step(np.zeros(4))
 
 
-def test_an_agent_with_a_predictor_without_a_distance_head_is_refused(loop_map):
+def test_an_agent_with_a_predictor_without_a_distance_head_is_refused():
     import dataclasses
 
     from egonav.agent import EgoNavAgent
@@ -68,6 +68,5 @@ def test_an_agent_with_a_predictor_without_a_distance_head_is_refused(loop_map):
     config = dataclasses.replace(config, localization=dataclasses.replace(config.localization,
                                                                           tracker="temporal-distance"))
     robot = RobotConfig(width_px=160, height_px=120)
-    agent = EgoNavAgent(config, robot.camera(), robot.mount())  # the default predictor: map-poses
-    with pytest.raises(ValueError, match="needs a predictor with a distance head"):
-        agent.reset(agent.prepare_map(loop_map), loop_map.num_nodes - 1, start_node=0)
+    with pytest.raises(ValueError, match="needs a predictor with a distance head.*map-poses has none"):
+        EgoNavAgent(config, robot.camera(), robot.mount())  # the default predictor: map-poses

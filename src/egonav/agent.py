@@ -78,6 +78,10 @@ class EgoNavAgent:
         self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
         self.follower = PathFollower(config.planner, control_period_s)
         self.tracker_factory = tracker_factory or functools.partial(TRACKERS.make, config.localization.tracker)
+        if tracker_factory is None and getattr(TRACKERS.factory(config.localization.tracker), "needs_distances", False) \
+                and not hasattr(self.predictor, "distances"):
+            raise ValueError(f"the {config.localization.tracker} tracker needs a predictor with a distance head "
+                             f"(gnm, gnm-sim, vint, nomad); {self.predictor.name} has none")
         self.guard = SensorGuard(config.safety, camera, mount, config.planner.horizon_r0_m)
         self._stuck_cycles = round(config.planner.stuck_timeout_s / control_period_s)
         self._arrival_limit_cycles = round(config.localization.arrival_timeout_s / control_period_s)
@@ -146,9 +150,6 @@ class EgoNavAgent:
         self.tracker = self.tracker_factory(path, self.nodes, self.config.localization,
                                             path_views=views_along(self.topomap, path), topomap=self.topomap, **extra)
         if getattr(self.tracker, "needs_distances", False):
-            if not hasattr(self.predictor, "distances"):
-                raise ValueError(f"the {self.config.localization.tracker} tracker needs a predictor with a distance "
-                                 f"head (gnm, gnm-sim, vint, nomad); {self.predictor.name} has none")
             self.tracker.distances = self._temporal_distances
 
     # --------------------------------------------------------------------------------------- step

@@ -36,7 +36,7 @@ class PredictionConfig(StageConfig):
 
     predictor: str = param(
         "map-poses", doc="waypoint predictor, a name of egonav.prediction.PREDICTORS (built in: 'map-poses', "
-        "weight-free; 'gnm-sim', shipped; 'gnm' and 'gnm-onnx', checkpoint)",
+        "weight-free; 'gnm-sim', shipped; 'gnm', 'vint', 'nomad' and 'gnm-onnx', checkpoint)",
         source="DESIGN.md section 4", choices=PREDICTORS.names,
     )
     checkpoint: str = param("", doc="checkpoint file for learned predictors", source="user")
