@@ -14,7 +14,7 @@ from egonav.params import ConfigError, StageConfig, param
 from egonav.registry import Registry
 from egonav.topomap import TopoMap
 
-__all__ = ["STILL", "TRACKERS", "LocalizationConfig", "Motion", "TrackStep", "Tracker", "views_along"]
+__all__ = ["STILL", "TRACKERS", "LocalizationConfig", "Motion", "TrackStep", "Tracker", "checked_path", "views_along"]
 
 
 TRACKERS = Registry("tracker", "factory(path: array of node ids, nodes: NodeDescriptors, config: "
@@ -241,6 +241,19 @@ class TrackStep:
     reached_goal: bool
     pose: Pose2D | None = None
     confident: bool = True
+
+
+def checked_path(path, start_index: int = 0, num_nodes: int | None = None) -> np.ndarray:
+    """Γ as a non-empty 1-D int64 array of node ids (within 0 … num_nodes − 1 when given) on which
+    ``start_index`` lies; ValueError naming what is wrong otherwise (every tracker's constructor check)."""
+    path = np.asarray(path, dtype=np.int64)
+    if path.ndim != 1 or len(path) == 0:
+        raise ValueError("the path Γ must be a non-empty 1-D array of node ids")
+    if num_nodes is not None and (path.min() < 0 or path.max() >= num_nodes):
+        raise ValueError(f"the path Γ names nodes outside the map (0..{num_nodes - 1})")
+    if not 0 <= start_index < len(path):
+        raise ValueError(f"start index {start_index} is outside the path of {len(path)} nodes")
+    return path
 
 
 def views_along(topomap: TopoMap, path: np.ndarray, tolerance_rad: float = np.pi / 2) -> list[np.ndarray]:

@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep
+from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep, checked_path
 from egonav.topomap import TopoMap
 from egonav.vpr.matching import NodeDescriptors
 
@@ -124,9 +124,7 @@ class BayesTracker:
 
     def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, *,
                  path_views: list[np.ndarray] | None = None, topomap: TopoMap | None = None) -> None:
-        path = np.asarray(path, dtype=np.int64)
-        if path.ndim != 1 or len(path) == 0:
-            raise ValueError("the path Γ must be a non-empty 1-D array of node ids")
+        path = checked_path(path)
         self.path, self.nodes, self.config = path, nodes, config
         self.path_views = path_views if path_views is not None else nodes.views_of(path)
         representative = nodes.by_view[[int(v[0]) for v in self.path_views]]

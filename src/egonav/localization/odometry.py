@@ -36,7 +36,7 @@ from collections.abc import Callable
 import numpy as np
 
 from egonav.geometry import Pose2D, wrap_angle
-from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep
+from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep, checked_path
 from egonav.localization.bayes import likelihood_rate
 from egonav.topomap import TopoMap
 from egonav.vpr.matching import NodeDescriptors
@@ -57,9 +57,7 @@ class OdometryTracker:
                  prior_heading_rad: float | None = None) -> None:
         """``prior_heading_rad``: the robot's heading in the map frame where the agent still knows it (a
         replan after recovery); None: the first cycle takes it from the best-matching view of Γ's first node."""
-        path = np.asarray(path, dtype=np.int64)
-        if path.ndim != 1 or len(path) == 0:
-            raise ValueError("the path Γ must be a non-empty 1-D array of node ids")
+        path = checked_path(path)
         if topomap is None:
             raise ValueError("the odometry tracker needs the map's node poses (topomap=...)")
         self.path, self.nodes, self.config = path, nodes, config

@@ -15,7 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep
+from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep, checked_path
 from egonav.topomap import TopoMap
 from egonav.vpr.matching import NodeDescriptors
 
@@ -30,14 +30,9 @@ class TemporalDistanceTracker:
 
     def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, start_index: int = 0, *,
                  path_views: list[np.ndarray] | None = None, topomap: TopoMap | None = None) -> None:
-        path = np.asarray(path, dtype=np.int64)
-        if path.ndim != 1 or len(path) == 0:
-            raise ValueError("the path Γ must be a non-empty 1-D array of node ids")
-        if not 0 <= start_index < len(path):
-            raise ValueError(f"start index {start_index} is outside the path of {len(path)} nodes")
-        self.path, self.config = path, config
+        self.path, self.config = checked_path(path, start_index), config
         self.views = [int(v[0]) for v in path_views] if path_views is not None else \
-            [int(nodes.views_of([n])[0][0]) for n in path]
+            [int(nodes.views_of([n])[0][0]) for n in self.path]
         self.m = int(start_index)
         self.distances: Callable[[list[int]], np.ndarray] | None = None  # set by the agent
 

@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep
+from egonav.localization.base import STILL, LocalizationConfig, Motion, TrackStep, checked_path
 from egonav.topomap import TopoMap
 from egonav.vpr.matching import NodeDescriptors
 
@@ -21,13 +21,7 @@ class PathTracker:
 
     def __init__(self, path: np.ndarray, nodes: NodeDescriptors, config: LocalizationConfig, start_index: int = 0, *,
                  path_views: list[np.ndarray] | None = None, topomap: TopoMap | None = None) -> None:
-        path = np.asarray(path, dtype=np.int64)
-        if path.ndim != 1 or len(path) == 0:
-            raise ValueError("the path Γ must be a non-empty 1-D array of node ids")
-        if path.min() < 0 or path.max() >= nodes.num_nodes:
-            raise ValueError(f"the path Γ names nodes outside the map (0..{nodes.num_nodes - 1})")
-        if not 0 <= start_index < len(path):
-            raise ValueError(f"start index {start_index} is outside the path of {len(path)} nodes")
+        path = checked_path(path, start_index, nodes.num_nodes)
         self.path, self.nodes, self.config = path, nodes, config
         self.path_views = path_views
         self.m = int(start_index)
