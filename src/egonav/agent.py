@@ -136,7 +136,7 @@ class EgoNavAgent:
         self._map_yaw_offset: float | None = None  # map heading − dead-reckoned heading, where a tracker estimates it
         self._blocked_cycles = 0
         self._arrival_cycles = 0
-        self._pushed_s: float | None = None  # the time of the frame last given to the predictor
+        self._pushed: Observation | None = None  # the observation last given to the predictor
         self._current: Observation | None = None
         self._reset_error = None
 
@@ -206,9 +206,9 @@ class EgoNavAgent:
 
     def _push(self, obs: Observation) -> None:
         """Give the predictor the current frame, once per observation."""
-        if self._pushed_s != obs.time_s:
+        if self._pushed is not obs:
             self.predictor.push(obs.rgb, obs.time_s)
-            self._pushed_s = obs.time_s
+            self._pushed = obs
 
     def _temporal_distances(self, views: list[int]) -> np.ndarray:
         """The predictor's temporal distance from the current frame to each map view (a distance tracker's input)."""
@@ -236,7 +236,7 @@ class EgoNavAgent:
         Time that went backwards (a restarted camera) also clears the predictor's frame history."""
         if fault.kind == "time-backwards":
             self.predictor.reset()
-            self._pushed_s = None
+            self._pushed = None
         self.follower.reset()
         self._last_command = Command.stop()
         return self._last_command, StepTrace(obs.time_s, Phase.HOLDING, self._last_command, stage_ms=ms,
@@ -286,7 +286,7 @@ class EgoNavAgent:
         if result.relocalized_node is not None:
             self._replan(result.relocalized_node)
             self.predictor.reset()
-            self._pushed_s = None
+            self._pushed = None
         command = result.command or Command.stop()
         self.follower.v = command.v_mps
         self._last_command = command
