@@ -36,9 +36,12 @@ __all__ = [
     "compressed_to_rgb",
     "depth_to_image",
     "header_message",
+    "holds_depth",
     "image_is_depth",
     "image_to_depth",
     "image_to_rgb",
+    "message_depth",
+    "message_rgb",
     "odometry_message",
     "odometry_to_pose",
     "rgb_to_image",
@@ -148,6 +151,30 @@ def compressed_to_depth(msg) -> np.ndarray:
         raise MessageError(f"format {msg.format!r}: compressed depth must be a 16-bit PNG of millimetres, got mode "
                            f"{img.mode} (RVL and 32-bit float compressedDepth are not supported)")
     return _depth_metres(raw, 1e-3)
+
+
+def _compressed(msg) -> bool:
+    """Whether an image message is a ``sensor_msgs/CompressedImage`` (it has ``format``; ``Image`` has ``encoding``)."""
+    return hasattr(msg, "format")
+
+
+def holds_depth(msg) -> bool:
+    """Whether an ``Image`` or ``CompressedImage`` message holds depth."""
+    return compressed_is_depth(msg) if _compressed(msg) else image_is_depth(msg)
+
+
+def message_rgb(msg) -> np.ndarray:
+    """A colour ``Image`` or ``CompressedImage`` → H×W×3 uint8 RGB."""
+    return compressed_to_rgb(msg) if _compressed(msg) else image_to_rgb(msg)
+
+
+def message_depth(msg) -> np.ndarray:
+    """A depth ``Image`` or ``compressedDepth`` ``CompressedImage`` → H×W float32 metres, NaN invalid."""
+    if _compressed(msg):
+        if not compressed_is_depth(msg):
+            raise MessageError(f"a compressed image of format {msg.format!r} is not compressedDepth")
+        return compressed_to_depth(msg)
+    return image_to_depth(msg)
 
 
 def camera_info_to_camera(msg) -> PinholeCamera:

@@ -28,7 +28,7 @@ def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str]
              predictor: str = "gnm-sim", config_file: Path | None = None, vpr: str = "default", viewer=None) -> dict:
     """Run the demo episode with a preset (default: the file's, else ``HEADLINE_PRESET``) and/or a configuration
     file on top; write figures and tables to ``out_dir``; return the episode's record. ``viewer``: a
-    :class:`~egonav.viz.rerun_view.RerunViewer` that sees every step."""
+    :class:`~egonav.viz.rerun_view.RerunViewer` that sees every step (the caller closes it)."""
     started = time.perf_counter()
     options = RunOptions(predictor=predictor, vpr=vpr, cache_dir=str(out_dir / "cache"))
     resolved = resolve_config(preset_name, config_file, default_preset=HEADLINE_PRESET)
@@ -49,8 +49,6 @@ def run_demo(out_dir: Path, preset_name: str | None = None, echo: Callable[[str]
             movie.append(obs.rgb)
 
     run = simulate(spec, options, on_step=collect, viewer=viewer)
-    if viewer is not None:
-        viewer.close()
     record, episode, world = run.record, run.episode, run.world
     echo(f"scene {episode.scene_name}: {world.topomap.num_nodes} map nodes; start node {episode.start_node} → goal "
          f"node {episode.goal_node}, geodesic {episode.geodesic_m:.1f} m, route on the map {episode.map_path_m:.1f} m")

@@ -132,6 +132,8 @@ def demo(out_dir: Path, preset_name: str | None, config_file: Path | None, predi
     shown = make_viewer(viewer, save_rrd)
     run_demo(out_dir, preset_name, echo=click.echo, predictor=predictor, vpr=vpr, config_file=config_file,
              viewer=shown)
+    if shown is not None:
+        shown.close()
     if save_rrd is not None:
         click.echo(f"wrote the rerun recording {save_rrd}")
 

@@ -46,21 +46,27 @@ def gnm_sim_predictor(config: PredictionConfig | None = None, camera=None) -> Gn
     return GnmPredictor(torch_runner(model), config, name="gnm-sim")
 
 
+def _require_context(config: PredictionConfig, model: str, context_size: int) -> None:
+    """A checkpoint's context size must be the configuration's (the frames the predictor stacks)."""
+    from egonav.checkpoints import CheckpointError
+
+    if context_size != config.context_size:
+        raise CheckpointError(f"{config.checkpoint}: the {model} has context size {context_size}, the "
+                              f"configuration {config.context_size} (prediction.context_size)")
+
+
 def vint_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
     """Registry factory of ``vint``: a ViNT checkpoint (``config.checkpoint``: the official ``.pth`` or a
     state_dict) on ``config.runtime``: 85×64 frames resized without a crop (the deployment's
     ``transform_images``) at the 4 Hz spacing, oldest first; the third waypoint × ``metres_per_unit``; its
     context size must be the configuration's. ``camera`` is unused."""
-    from egonav.checkpoints import CheckpointError
     from egonav.prediction.vint import load_vint
 
     name = f"vint:{Path(config.checkpoint).name}"
 
     def load():
         model = load_vint(config.checkpoint)
-        if model.context_size != config.context_size:
-            raise CheckpointError(f"{config.checkpoint}: the ViNT has context size {model.context_size}, the "
-                                  f"configuration {config.context_size} (prediction.context_size)")
+        _require_context(config, "ViNT", model.context_size)
         return model
 
     if choose_runtime(config.runtime, "vint") == "onnxruntime":
@@ -74,15 +80,12 @@ def nomad_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
     (its ONNX export is not built): 96×96 frames without a crop at the 4 Hz spacing, 8 DDPM samples from a
     generator seeded at every reset, the first taken; its third waypoint × ``metres_per_unit``. Its context
     size (3) must be the configuration's. ``camera`` is unused."""
-    from egonav.checkpoints import CheckpointError
     from egonav.prediction.nomad import NOMAD_IMAGE_SIZE, NoMaDRunner, load_nomad
 
     if config.runtime == "onnxruntime":
         raise ValueError("the nomad predictor runs on torch only (prediction.runtime: torch or auto)")
     choose_runtime("torch", "nomad")  # names what to install when torch is missing
     model = load_nomad(config.checkpoint)
-    if model.vision_encoder.context_size != config.context_size:
-        raise CheckpointError(f"{config.checkpoint}: the NoMaD has context size {model.vision_encoder.context_size}, "
-                              f"the configuration {config.context_size} (prediction.context_size)")
+    _require_context(config, "NoMaD", model.vision_encoder.context_size)
     return GnmPredictor(NoMaDRunner(model), config, name=f"nomad:{Path(config.checkpoint).name}",
                         image_size=NOMAD_IMAGE_SIZE, crop=False)

@@ -26,11 +26,8 @@ from egonav.localization.goal import AmbiguousGoalError, GoalMatch
 from egonav.observation import Command, Observation, Odometry
 from egonav.rosmsg import (
     camera_info_to_camera,
-    compressed_is_depth,
-    compressed_to_depth,
-    compressed_to_rgb,
-    image_to_depth,
-    image_to_rgb,
+    message_depth,
+    message_rgb,
     odometry_to_pose,
     stamp_seconds,
 )
@@ -106,18 +103,6 @@ def debug_image(rgb: np.ndarray, trace: StepTrace | None, camera: PinholeCamera,
         _disc(image, project_floor_point(trace.refinement.w_star[:2], camera, mount), (250, 150, 20), 6)
     image[: max(3, image.shape[0] // 40)] = PHASE_COLOURS.get(phase, (120, 120, 120))
     return image
-
-
-def _colour(msg) -> np.ndarray:
-    return compressed_to_rgb(msg) if hasattr(msg, "format") else image_to_rgb(msg)
-
-
-def _depth(msg) -> np.ndarray:
-    if hasattr(msg, "format"):
-        if not compressed_is_depth(msg):
-            raise ValueError(f"the depth topic carries compressed images of format {msg.format!r}, not compressedDepth")
-        return compressed_to_depth(msg)
-    return image_to_depth(msg)
 
 
 class NavigationBridge:
@@ -226,7 +211,7 @@ class NavigationBridge:
 
     def _step(self, match, now_s: float) -> BridgeOutput:
         self.last_frame_s = now_s
-        colour, depth = _colour(match.message), _depth(match.partners["depth"])
+        colour, depth = message_rgb(match.message), message_depth(match.partners["depth"])
         if self.agent is None or self.goal is None:
             self._start_if_ready()
         camera = self.camera or PinholeCamera.from_fov(colour.shape[1], colour.shape[0], 90.0)

@@ -38,12 +38,9 @@ from egonav.geometry import PinholeCamera, Pose2D
 from egonav.rosmsg import (
     MessageError,
     camera_info_to_camera,
-    compressed_is_depth,
-    compressed_to_depth,
-    compressed_to_rgb,
-    image_is_depth,
-    image_to_depth,
-    image_to_rgb,
+    holds_depth,
+    message_depth,
+    message_rgb,
     odometry_to_pose,
     stamp_seconds,
     transform_to_pose,
@@ -114,22 +111,11 @@ class BagFrame:
 
     @property
     def rgb(self) -> np.ndarray:
-        return _decode(self.colour_msg, depth=False)
+        return message_rgb(self.colour_msg)
 
     @property
     def depth(self) -> np.ndarray | None:
-        return None if self.depth_msg is None else _decode(self.depth_msg, depth=True)
-
-
-def _decode(msg, *, depth: bool) -> np.ndarray:
-    compressed = msg.__msgtype__ == COMPRESSED
-    if depth:
-        return compressed_to_depth(msg) if compressed else image_to_depth(msg)
-    return compressed_to_rgb(msg) if compressed else image_to_rgb(msg)
-
-
-def _is_depth(msg) -> bool:
-    return compressed_is_depth(msg) if msg.__msgtype__ == COMPRESSED else image_is_depth(msg)
+        return None if self.depth_msg is None else message_depth(self.depth_msg)
 
 
 def _resolve_path(path: Path) -> Path:
@@ -189,14 +175,12 @@ class BagRecording:
                     stamp, pose = odometry_to_pose(msg)
                 except MessageError as err:
                     raise BagError(f"{self.path}: topic {self.topics.odometry}: {err}") from None
-                samples.append((stamp, pose.x, pose.y, pose.yaw))
+                samples.append((stamp, pose))
         else:
             samples = _tf_poses(self, self.topics.pose_frame, self.topics.base_frame)
         if not samples:
             raise BagError(f"{self.path}: no poses on {self.topics.pose_source}")
-        table = np.array(sorted(samples), dtype=float)
-        table[:, 3] = np.unwrap(table[:, 3])
-        return table[:, 0], table[:, 1:]
+        return _series(samples)
 
     def frames(self) -> Iterator[BagFrame]:
         """Colour frames with depth and pose, in time order (``stats`` counts them as they go)."""
@@ -232,8 +216,8 @@ def _interpolate(times: np.ndarray, poses: np.ndarray, stamp: float, tolerance: 
     return x, y, math.atan2(math.sin(yaw), math.cos(yaw))
 
 
-def _tf_poses(recording: BagRecording, pose_frame: str, base_frame: str) -> list[tuple[float, float, float, float]]:
-    """Samples (t, x, y, yaw) of ``base_frame`` in ``pose_frame``, at the stamps of the chain's moving link,
+def _tf_poses(recording: BagRecording, pose_frame: str, base_frame: str) -> list[tuple[float, Pose2D]]:
+    """Samples (t, pose) of ``base_frame`` in ``pose_frame``, at the stamps of the chain's moving link,
     composed from the TF tree (static links once, moving links interpolated at those stamps)."""
     links: dict[tuple[str, str], list[tuple[float, Pose2D]]] = {}
     static: set[tuple[str, str]] = set()
@@ -269,11 +253,12 @@ def _tf_poses(recording: BagRecording, pose_frame: str, base_frame: str) -> list
             step = Pose2D(*link)
             pose = pose @ (step if forward else step.inverse())
         else:
-            samples.append((stamp, pose.x, pose.y, pose.yaw))
+            samples.append((stamp, pose))
     return samples
 
 
 def _series(samples: list[tuple[float, Pose2D]]) -> tuple[np.ndarray, np.ndarray]:
+    """(T,) stamps and (T, 3) poses (x, y, unwrapped yaw) of (stamp, pose) samples, in time order."""
     ordered = sorted(samples, key=lambda s: s[0])
     table = np.array([[p.x, p.y, p.yaw] for _, p in ordered])
     table[:, 2] = np.unwrap(table[:, 2])
@@ -365,7 +350,7 @@ def _choose_topics(reader, path, colour, depth, camera_info, odometry, pose_fram
     for connection in by_type.get(IMAGE, []) + by_type.get(COMPRESSED, []):
         first = _first_message(reader, connection)
         if first is not None:
-            (depth_topics if _is_depth(first) else colour_topics).append(connection.topic)
+            (depth_topics if holds_depth(first) else colour_topics).append(connection.topic)
     colour_topic = _choose("colour image", colour_topics, colour, "--colour-topic", path, required=True)
     depth_topic = None if no_depth else _choose("depth image", depth_topics, depth, "--depth-topic", path,
                                                 required=False)
@@ -396,7 +381,7 @@ def _choose_topics(reader, path, colour, depth, camera_info, odometry, pose_fram
             raise BagError(f"{path}: topic {info_topic}: {err}") from None
     first_colour = _first_message(reader, next(c for c in reader.connections if c.topic == colour_topic))
     try:
-        height, width = _decode(first_colour, depth=False).shape[:2]
+        height, width = message_rgb(first_colour).shape[:2]
     except MessageError as err:
         raise BagError(f"{path}: topic {colour_topic}: {err}") from None
     if camera is not None and (camera.width, camera.height) != (width, height):
@@ -404,7 +389,7 @@ def _choose_topics(reader, path, colour, depth, camera_info, odometry, pose_fram
                        f"{colour_topic} are {width}×{height}")
     if depth_topic is not None:
         first_depth = _first_message(reader, next(c for c in reader.connections if c.topic == depth_topic))
-        depth_shape = _decode(first_depth, depth=True).shape
+        depth_shape = message_depth(first_depth).shape
         if depth_shape != (height, width):
             raise BagError(f"{path}: depth {depth_topic} is {depth_shape[1]}×{depth_shape[0]}, colour {colour_topic} is "
                            f"{width}×{height}: the depth must be registered to the colour camera (an aligned "
