@@ -49,6 +49,11 @@ def test_presets_follow_the_design_table():
     assert gnm.planner.kind == "direct" and not gnm.localization.filtering
     assert gnm.localization.tracker == "temporal-distance" and gnm.prediction.predictor == "gnm-sim"
     assert (gnm.localization.temporal_radius_nodes, gnm.localization.close_threshold) == (4, 3.0)
+    vint, nomad = preset("vint"), preset("nomad")
+    for baseline, predictor in ((vint, "vint-sim"), (nomad, "nomad-sim")):  # the same navigate loop as gnm
+        assert baseline.prediction.predictor == predictor and baseline.planner.kind == "direct"
+        assert baseline.localization == gnm.localization
+    assert (vint.prediction.context_size, nomad.prediction.context_size) == (5, 3)
     assert placenav.localization.tracker == "window" and not placenav.refinement.enabled
     assert pf.planner.kind == "falco" and not pf.modulation.enabled and not pf.refinement.enabled
     assert preset("egonav-refine").refinement.enabled and not preset("egonav-refine").modulation.enabled

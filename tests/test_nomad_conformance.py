@@ -13,6 +13,7 @@ from egonav.prediction.nomad import (  # noqa: E402
     ddpm_schedule,
     ddpm_step,
     sample_actions,
+    torch_parts,
 )
 from tests.conformance import checksum, fixture, manifest, recipe_weights  # noqa: E402
 
@@ -105,19 +106,19 @@ def test_the_schedule_is_the_squared_cosine_one(golden):
 @pytest.mark.parametrize("run, key", [("nav", "enc_mask0"), ("explore", "enc_mask1")])
 def test_sampling_step_by_step_and_the_waypoints(nomad, golden, run, key):
     schedule = ddpm_schedule()
-    cond = torch.from_numpy(golden[key][:1]).repeat(8, 1)
-    x = torch.from_numpy(golden["init_noise"])
-    variance = torch.from_numpy(golden["variance_noise"])
-    with torch.no_grad():
-        for i, t in enumerate(schedule.timesteps):
-            noise = nomad.noise_pred_net(x, torch.tensor(int(t)), cond)
-            close(noise, golden[f"{run}_noise_pred"][i], 3e-4)
-            x, x0 = ddpm_step(noise, int(t), x, schedule, variance[i] if t > 0 else None)
-            close(x0, golden[f"{run}_x0_pred"][i], 3e-4)
-            close(x, golden[f"{run}_trajectory"][i], 3e-4)
-        sampled = sample_actions(nomad.noise_pred_net, cond, torch.from_numpy(golden["init_noise"]), schedule, variance)
+    cond = np.repeat(golden[key][:1], 8, axis=0)
+    parts = torch_parts(nomad)
+    x, variance = golden["init_noise"], golden["variance_noise"]
+    for i, t in enumerate(schedule.timesteps):
+        noise = parts.predict_noise(x, np.full(8, int(t)), cond)
+        close(noise, golden[f"{run}_noise_pred"][i], 3e-4)
+        x, x0 = ddpm_step(noise, int(t), x, schedule, variance[i] if t > 0 else None)
+        close(x0, golden[f"{run}_x0_pred"][i], 3e-4)
+        close(x, golden[f"{run}_trajectory"][i], 3e-4)
+    sampled = sample_actions(lambda x, t: parts.predict_noise(x, np.full(8, t), cond), golden["init_noise"], schedule,
+                             variance)
     close(sampled, golden[f"{run}_naction"], 3e-4)
-    close(actions_from_deltas(sampled.numpy()), golden[f"{run}_action"], 1e-3)
+    close(actions_from_deltas(sampled), golden[f"{run}_action"], 1e-3)
 
 
 def test_get_action_by_hand():

@@ -205,7 +205,7 @@ def test_batch_norm_recalibration_is_the_average_over_the_batches():
     batches = [(torch.randn(8, 2, 3, 3, generator=gen) + k, torch.zeros(1)) for k in range(3)]
     model = Tiny()
     model.bn.running_mean.fill_(100.0)
-    recalibrate_batch_norm(model, batches, 2, "cpu")  # only the first two batches count
+    recalibrate_batch_norm(model, batches[:2], lambda batch: model(*batch))  # the batches given count
     expected = torch.stack([b[0].mean(dim=(0, 2, 3)) for b in batches[:2]]).mean(0)
     torch.testing.assert_close(model.bn.running_mean, expected)
     assert model.bn.momentum == 0.1 and not model.training

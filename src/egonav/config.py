@@ -88,12 +88,18 @@ _DIRECT = {"planner.kind": "direct", **_NO_REFINEMENT}
 # next node as subgoal when closer than 3 (its --close-threshold), no filtering; the shipped simulator-trained GNM
 # unless --predictor names another model with a distance head (the official gnm:PATH, vint:PATH, nomad:PATH).
 _GNM_RETRIEVAL = {"localization.tracker": "temporal-distance", "prediction.predictor": "gnm-sim"}
+# ViNT's and NoMaD's deployments: the same navigate loop with the shipped simulator-trained ViNT and NoMaD
+# (NoMaD: 3 context frames, as its nomad.yaml).
+_VINT_RETRIEVAL = {**_GNM_RETRIEVAL, "prediction.predictor": "vint-sim"}
+_NOMAD_RETRIEVAL = {**_GNM_RETRIEVAL, "prediction.predictor": "nomad-sim", "prediction.context_size": 3}
 
 # PlaceNav's Bayesian querier in place of its sliding window (its own best configuration).
 _BAYES = {**_NO_FILTERING, "localization.tracker": "bayes"}
 
 PRESETS: dict[str, dict[str, Any]] = {
     "gnm": {**_NO_FILTERING, **_GNM_RETRIEVAL, **_DIRECT},
+    "vint": {**_NO_FILTERING, **_VINT_RETRIEVAL, **_DIRECT},
+    "nomad": {**_NO_FILTERING, **_NOMAD_RETRIEVAL, **_DIRECT},
     "placenav": {**_NO_FILTERING, **_DIRECT},
     "placenav-falco": {**_NO_FILTERING, **_NO_REFINEMENT},
     "placenav-bayes": {**_BAYES, **_DIRECT},

@@ -24,10 +24,20 @@ PREDICTORS.register("gnm", "egonav.prediction.gnm_runtime:gnm_predictor", doc="G
                     needs_checkpoint=True)
 PREDICTORS.register("vint", "egonav.prediction.gnm_runtime:vint_predictor", doc="ViNT from an official or own "
                     ".pth (its waypoint head, as GNM's)", needs_checkpoint=True)
+PREDICTORS.register("vint-sim", "egonav.prediction.gnm_runtime:vint_sim_predictor",
+                    doc="the shipped simulator-trained ViNT (checkpoint: another vint-sim file, optional)")
+PREDICTORS.register("vint-onnx", "egonav.prediction.gnm_runtime:vint_onnx_predictor", doc="ViNT exported to ONNX "
+                    "(onnxruntime)", needs_checkpoint=True)
 PREDICTORS.register("nomad", "egonav.prediction.gnm_runtime:nomad_predictor", doc="NoMaD from its state_dict "
-                    "(navigation mode, DDPM sampling; context_size 3)", needs_checkpoint=True)
+                    "(DDPM sampling; context_size 3)", needs_checkpoint=True)
+PREDICTORS.register("nomad-sim", "egonav.prediction.gnm_runtime:nomad_sim_predictor",
+                    doc="the shipped simulator-trained NoMaD (context_size 3; checkpoint: another nomad-sim file, optional)")
+PREDICTORS.register("nomad-onnx", "egonav.prediction.gnm_runtime:nomad_onnx_predictor", doc="NoMaD exported to a "
+                    "folder of three ONNX files (onnxruntime, no torch; context_size 3)", needs_checkpoint=True)
 PREDICTORS.register("gnm-onnx", "egonav.prediction.onnx_gnm:onnx_predictor", doc="GNM exported to ONNX "
                     "(onnxruntime)", needs_checkpoint=True)
+
+NOMAD_PREDICTORS = ("nomad", "nomad-sim", "nomad-onnx")
 
 
 @dataclass(frozen=True)
@@ -36,11 +46,12 @@ class PredictionConfig(StageConfig):
 
     predictor: str = param(
         "map-poses", doc="waypoint predictor, a name of egonav.prediction.PREDICTORS (built in: 'map-poses', "
-        "weight-free; 'gnm-sim', shipped; 'gnm', 'vint', 'nomad' and 'gnm-onnx', checkpoint)",
+        "weight-free; 'gnm-sim', 'vint-sim', 'nomad-sim', shipped; 'gnm', 'vint', 'nomad', 'gnm-onnx', 'vint-onnx', "
+        "'nomad-onnx', checkpoint)",
         source="DESIGN.md section 4", choices=PREDICTORS.names,
     )
     checkpoint: str = param("", doc="checkpoint file for learned predictors", source="user")
-    runtime: str = runtime_param("the learned predictors (gnm, gnm-sim, vint; nomad: torch only)")
+    runtime: str = runtime_param("the learned predictors (gnm, vint, nomad and their -sim weights)")
     context_size: int = param(5, doc="past frames given to the model besides the current one",
                               source="GNM gnm.yaml context_size", lo=0, hi=32)
     context_spacing_s: float = param(0.25, doc="time between context frames (the model's training rate, 4 Hz)",
@@ -51,6 +62,9 @@ class PredictionConfig(StageConfig):
         0.05, doc="metres per normalised waypoint unit", unit="m",
         source="GNM deployment: max_v / frame_rate = 0.2 / 4", lo=0.0, lo_open=True, hi=10.0,
     )
+    goal_masked: bool = param(
+        False, doc="NoMaD's exploration mode: the goal image is masked (and replaced by noise), so the waypoint "
+        "follows the context alone; only the nomad predictors have it", source="NoMaD deployment explore.py")
     compass_range_rad: float = param(
         0.3, doc="the matched view corrects the heading (visual compass) while the in-place turn commanded since "
         "the last match is below this; beyond it the commanded turn alone sets the heading", unit="rad",
@@ -60,13 +74,18 @@ class PredictionConfig(StageConfig):
 def make_predictor(config: PredictionConfig, camera: PinholeCamera) -> WaypointPredictor:
     """The predictor ``config`` selects, for a camera with intrinsics ``camera``."""
     PREDICTORS.require_checkpoint(config.predictor, config.checkpoint, "prediction.checkpoint")
+    if config.goal_masked and config.predictor not in NOMAD_PREDICTORS:
+        raise ValueError(f"prediction.goal_masked (exploration) needs a NoMaD predictor (nomad, nomad-sim, nomad-onnx), "
+                         f"not {config.predictor!r}")
     return PREDICTORS.make(config.predictor, config, camera)
 
 
-def predictor_overrides(spec: str) -> dict[str, str]:
-    """Config overrides of a ``--predictor`` value: 'default' (none), 'NAME' or 'NAME:CHECKPOINT'."""
+def predictor_overrides(spec: str) -> dict[str, object]:
+    """Config overrides of a ``--predictor`` value: 'default' (none), 'NAME' or 'NAME:CHECKPOINT'; a NoMaD also
+    sets its context of 3 frames (nomad.yaml)."""
     if spec == "default":
         return {}
     name, _, checkpoint = spec.partition(":")
     PREDICTORS.entry(name)
-    return {"prediction.predictor": name, "prediction.checkpoint": checkpoint}
+    context = {"prediction.context_size": 3} if name in NOMAD_PREDICTORS else {}
+    return {"prediction.predictor": name, "prediction.checkpoint": checkpoint, **context}

@@ -27,7 +27,7 @@ import numpy as np
 
 from egonav.prediction.training import MAX_ACTION_DIST, MAX_DIST, MIN_ACTION_DIST, TrajectoryDataset
 
-__all__ = ["EvaluationRow", "Sample", "evaluate_predictors", "evaluation_samples", "format_table", "ground_truth",
+__all__ = ["EvaluationRow", "NetworkUnderTest", "Sample", "evaluate_predictors", "evaluation_samples", "format_table", "ground_truth",
            "run_evaluation"]
 
 WAYPOINT_INDEX = 2
@@ -130,10 +130,9 @@ def map_poses_true_poses(data: TrajectoryDataset) -> BatchPredictor:
     return predict
 
 
-def gnm_batch_predictor(model, metres_per_unit: float, data: TrajectoryDataset, batch: int = 64) -> BatchPredictor:
-    """Batched GNM inference (torch, no grad) on the dataset's cached frames."""
-    import torch
-
+def _batched(data: TrajectoryDataset, run, batch: int) -> BatchPredictor:
+    """A BatchPredictor from ``run(obs, goals)`` → (distances (B,), waypoints (B, L, 2) in metres) on the
+    dataset's cached frames (context: ``data.context_size`` frames before the current one)."""
     from egonav.prediction.gnm import normalise_frames
 
     def predict(samples: list[Sample]):
@@ -144,24 +143,82 @@ def gnm_batch_predictor(model, metres_per_unit: float, data: TrajectoryDataset, 
                 frames = data.trajectories[s.trajectory][0]
                 obs.append(normalise_frames(list(frames[s.frame - data.context_size:s.frame + 1]))[0])
                 goals.append(normalise_frames([frames[s.frame + s.distance]])[0])
-            with torch.no_grad():
-                dist, actions = model(torch.from_numpy(np.stack(obs)), torch.from_numpy(np.stack(goals)))
-            dists.append(dist.numpy().ravel())
-            ways.append(actions.numpy()[:, :, :2] * metres_per_unit)
+            dist, waypoints = run(np.stack(obs), np.stack(goals))
+            dists.append(dist)
+            ways.append(waypoints)
         return np.concatenate(dists), np.concatenate(ways)
 
     return predict
 
 
-def run_evaluation(data_dir: Path, model, model_name: str, metres_per_unit: float, step_m: float,
-                   seed: int = 0) -> list[EvaluationRow]:
-    """The standard comparison: the GNM, straight ahead, map poses with true poses, the ground truth."""
+def gnm_batch_predictor(model, metres_per_unit: float, data: TrajectoryDataset, batch: int = 64) -> BatchPredictor:
+    """Batched inference (torch, no grad) of a GNM or a ViNT (the same inputs and outputs) on the dataset's frames."""
+    import torch
+
+    def run(obs: np.ndarray, goals: np.ndarray):
+        with torch.no_grad():
+            dist, actions = model(torch.from_numpy(obs), torch.from_numpy(goals))
+        return dist.numpy().ravel(), actions.numpy()[:, :, :2] * metres_per_unit
+
+    return _batched(data, run, batch)
+
+
+def nomad_batch_predictor(model, metres_per_unit: float, data: TrajectoryDataset, seed: int = 0,
+                          batch: int = 64) -> BatchPredictor:
+    """Batched NoMaD in navigation mode (torch): one DDPM sample per evaluation sample (the deployment draws 8
+    and takes the first: the same distribution), seeded; the distance head on the same conditioning."""
+    from egonav.prediction.nomad import (
+        TRAJECTORY_LENGTH,
+        actions_from_deltas,
+        ddpm_schedule,
+        sample_actions,
+        torch_parts,
+    )
+
+    parts, schedule, rng = torch_parts(model), ddpm_schedule(), np.random.default_rng(seed)
+
+    def run(obs: np.ndarray, goals: np.ndarray):
+        cond = parts.encode(obs, goals, np.zeros(len(obs), dtype=np.int64))
+        initial = rng.standard_normal((len(obs), TRAJECTORY_LENGTH, 2), dtype=np.float32)
+        deltas = sample_actions(lambda x, t: parts.predict_noise(x, np.full(len(obs), t), cond), initial, schedule,
+                                rng=rng)
+        return parts.distance(cond).ravel(), actions_from_deltas(deltas) * metres_per_unit
+
+    return _batched(data, run, batch)
+
+
+@dataclass(frozen=True)
+class NetworkUnderTest:
+    """A learned predictor for :func:`run_evaluation`: its row name, kind (gnm, vint or nomad), the torch model and
+    its metres per output unit."""
+
+    name: str
+    kind: str
+    model: object
+    metres_per_unit: float
+
+
+def run_evaluation(data_dir: Path, networks: list[NetworkUnderTest], step_m: float, seed: int = 0) -> list[EvaluationRow]:
+    """The standard comparison: each network, straight ahead at ``step_m`` per frame, map poses with true poses,
+    the ground truth. NoMaD reads the frames at its own size (96×96) and context (3), on the same samples."""
+    from egonav.prediction.nomad import NOMAD_IMAGE_SIZE, TRAJECTORY_LENGTH
+
     data = TrajectoryDataset(data_dir, seed=seed)
     samples = evaluation_samples(data, seed)
-    predictors = {model_name: gnm_batch_predictor(model, metres_per_unit, data),
-                  "straight ahead": straight_ahead(step_m),
-                  "map poses (true poses, range given)": map_poses_true_poses(data),
-                  "ground truth": ground_truth(data)}
+    predictors: dict[str, BatchPredictor] = {}
+    for net in networks:
+        if net.metres_per_unit is None:
+            raise ValueError(f"{net.name}: records no metric waypoint spacing (give a -sim file or an egonav "
+                             "training checkpoint)")
+        if net.kind == "nomad":
+            frames = TrajectoryDataset(data_dir, net.model.vision_encoder.context_size, TRAJECTORY_LENGTH,
+                                       image_size=NOMAD_IMAGE_SIZE, learn_angle=False)
+            predictors[net.name] = nomad_batch_predictor(net.model, net.metres_per_unit, frames, seed)
+        else:
+            predictors[net.name] = gnm_batch_predictor(net.model, net.metres_per_unit, data)
+    predictors |= {"straight ahead": straight_ahead(step_m),
+                   "map poses (true poses, range given)": map_poses_true_poses(data),
+                   "ground truth": ground_truth(data)}
     return evaluate_predictors(data, predictors, samples)
 
 

@@ -15,7 +15,8 @@ from egonav.prediction.gnm_sim import SHIPPED_WEIGHTS, load_gnm_sim
 from egonav.prediction.onnx_gnm import cached_gnm_export, onnx_predictor
 from egonav.runtime import choose_runtime
 
-__all__ = ["gnm_predictor", "gnm_sim_predictor", "nomad_predictor", "vint_predictor"]
+__all__ = ["gnm_predictor", "gnm_sim_predictor", "nomad_onnx_predictor", "nomad_predictor", "nomad_sim_predictor",
+           "vint_onnx_predictor", "vint_predictor", "vint_sim_predictor"]
 
 
 def gnm_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
@@ -55,6 +56,15 @@ def _require_context(config: PredictionConfig, model: str, context_size: int) ->
                               f"configuration {config.context_size} (prediction.context_size)")
 
 
+def _vint_on_runtime(config: PredictionConfig, weights: Path, kind: str, name: str, load) -> GnmPredictor:
+    """A ViNT predictor (85×64 frames without a crop) on ``config.runtime``, split at its observation encoder
+    (:mod:`egonav.prediction.factored`; onnxruntime: two exports of ``weights`` cached as ``kind``)."""
+    from egonav.prediction.factored import factored_vint_runner
+
+    runtime = choose_runtime(config.runtime, kind)
+    return GnmPredictor(factored_vint_runner(load(), runtime, weights, kind), config, name=name, crop=False)
+
+
 def vint_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
     """Registry factory of ``vint``: a ViNT checkpoint (``config.checkpoint``: the official ``.pth`` or a
     state_dict) on ``config.runtime``: 85×64 frames resized without a crop (the deployment's
@@ -62,30 +72,76 @@ def vint_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
     context size must be the configuration's. ``camera`` is unused."""
     from egonav.prediction.vint import load_vint
 
-    name = f"vint:{Path(config.checkpoint).name}"
-
     def load():
         model = load_vint(config.checkpoint)
         _require_context(config, "ViNT", model.context_size)
         return model
 
-    if choose_runtime(config.runtime, "vint") == "onnxruntime":
-        return onnx_predictor(config, name=name, path=cached_gnm_export(config.checkpoint, "vint",
-                                                                         lambda: (load(), None)), crop=False)
-    return GnmPredictor(torch_runner(load()), config, name=name, crop=False)
+    return _vint_on_runtime(config, Path(config.checkpoint), "vint", f"vint:{Path(config.checkpoint).name}", load)
+
+
+def _sim_network(config: PredictionConfig, kind: str):
+    """(weights file, metres per unit, loader) of the shipped ``kind``-sim network or ``config.checkpoint``."""
+    from egonav.prediction.sim_networks import SHIPPED, load_sim_network
+
+    weights = Path(config.checkpoint) if config.checkpoint else SHIPPED[kind]
+    model, meta = load_sim_network(kind, weights)
+    return weights, float(meta["metric_waypoint_spacing"]), lambda: model
+
+
+def vint_sim_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``vint-sim``: the shipped simulator-trained ViNT (or the vint-sim file
+    ``config.checkpoint``) as ``vint``, metres per unit = its training data's waypoint spacing."""
+    weights, spacing, load = _sim_network(config, "vint")
+    _require_context(config, "ViNT", load().context_size)
+    config = dataclasses.replace(config, metres_per_unit=spacing)
+    return _vint_on_runtime(config, weights, "vint-sim", "vint-sim", load)
+
+
+def vint_onnx_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``vint-onnx``: a ViNT exported by ``egonav export vint`` (``config.checkpoint``) on
+    onnxruntime, frames without a crop."""
+    return onnx_predictor(config, name=f"vint-onnx:{Path(config.checkpoint).name}", crop=False)
+
+
+def _nomad(config: PredictionConfig, parts, name: str) -> GnmPredictor:
+    """A NoMaD predictor: 96×96 frames without a crop at the 4 Hz spacing, 8 DDPM samples from a generator
+    seeded at every reset, the first taken, its third waypoint × ``metres_per_unit``; exploration mode (the
+    goal masked) when ``config.goal_masked``."""
+    from egonav.prediction.nomad import NOMAD_IMAGE_SIZE, NoMaDRunner
+
+    _require_context(config, "NoMaD", parts.context_size)
+    return GnmPredictor(NoMaDRunner(parts, explore=config.goal_masked), config, name=name,
+                        image_size=NOMAD_IMAGE_SIZE, crop=False)
+
+
+def _nomad_on_runtime(config: PredictionConfig, weights: Path, kind: str, name: str, model) -> GnmPredictor:
+    from egonav.prediction.factored import factored_nomad_parts
+
+    return _nomad(config, factored_nomad_parts(model, choose_runtime(config.runtime, kind), weights, kind), name)
 
 
 def nomad_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
-    """Registry factory of ``nomad``: a NoMaD state_dict (``config.checkpoint``) in navigation mode on torch
-    (its ONNX export is not built): 96×96 frames without a crop at the 4 Hz spacing, 8 DDPM samples from a
-    generator seeded at every reset, the first taken; its third waypoint × ``metres_per_unit``. Its context
-    size (3) must be the configuration's. ``camera`` is unused."""
-    from egonav.prediction.nomad import NOMAD_IMAGE_SIZE, NoMaDRunner, load_nomad
+    """Registry factory of ``nomad``: a NoMaD state_dict (``config.checkpoint``) on ``config.runtime`` (split at
+    its observation encoder: four cached ONNX parts on onnxruntime, or torch). Its context size (3) must be the configuration's.
+    ``camera`` is unused."""
+    from egonav.prediction.nomad import load_nomad
 
-    if config.runtime == "onnxruntime":
-        raise ValueError("the nomad predictor runs on torch only (prediction.runtime: torch or auto)")
-    choose_runtime("torch", "nomad")  # names what to install when torch is missing
-    model = load_nomad(config.checkpoint)
-    _require_context(config, "NoMaD", model.vision_encoder.context_size)
-    return GnmPredictor(NoMaDRunner(model), config, name=f"nomad:{Path(config.checkpoint).name}",
-                        image_size=NOMAD_IMAGE_SIZE, crop=False)
+    return _nomad_on_runtime(config, Path(config.checkpoint), "nomad", f"nomad:{Path(config.checkpoint).name}",
+                             load_nomad(config.checkpoint))
+
+
+def nomad_sim_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``nomad-sim``: the shipped simulator-trained NoMaD (or the nomad-sim file
+    ``config.checkpoint``) as ``nomad``, metres per unit = its training data's waypoint spacing."""
+    weights, spacing, load = _sim_network(config, "nomad")
+    return _nomad_on_runtime(dataclasses.replace(config, metres_per_unit=spacing), weights, "nomad-sim", "nomad-sim",
+                             load())
+
+
+def nomad_onnx_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
+    """Registry factory of ``nomad-onnx``: a folder written by ``egonav export nomad`` (``config.checkpoint``) on
+    onnxruntime, with no torch; the context size is read from the encoder's input."""
+    from egonav.prediction.onnx_nomad import onnx_parts
+
+    return _nomad(config, onnx_parts(config.checkpoint), f"nomad-onnx:{Path(config.checkpoint).name}")

@@ -16,7 +16,8 @@ from pathlib import Path
 from egonav.files import atomic_path
 from egonav.prediction import PredictionConfig
 
-__all__ = ["SHIPPED_WEIGHTS", "load_any_gnm", "load_gnm_sim", "write_gnm_sim"]
+__all__ = ["SHIPPED_WEIGHTS", "load_any_gnm", "load_gnm_sim", "recorded_spacing", "save_half_safetensors",
+           "write_gnm_sim"]
 
 SHIPPED_WEIGHTS = Path(str(resources.files("egonav.prediction") / "weights" / "gnm_sim.safetensors"))
 
@@ -26,19 +27,25 @@ def write_gnm_sim(checkpoint: str | Path, out: str | Path, info: dict) -> Path:
     checkpoint's waypoint spacing, epoch count and, for a fine-tune, the weights it started from) in the
     metadata; atomic."""
     import torch
-    from safetensors.torch import save_file
 
     from egonav.checkpoints import CheckpointError
 
     state = torch.load(checkpoint, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or "model" not in state or "metric_waypoint_spacing" not in state:
         raise CheckpointError(f"{checkpoint}: not a checkpoint written by `egonav train gnm`")
-    tensors = {k: (v.half() if v.is_floating_point() else v).contiguous() for k, v in state["model"].items()}
     meta = {"metric_waypoint_spacing": str(state["metric_waypoint_spacing"]), "epochs": str(int(state["epoch"]) + 1),
             "info": json.dumps(info, sort_keys=True), **({"fine_tuned_from": state["init"]} if "init" in state else {})}
+    return save_half_safetensors(state["model"], out, meta)
+
+
+def save_half_safetensors(tensors: dict, out: str | Path, meta: dict[str, str]) -> Path:
+    """Write ``tensors`` (floating ones as float16) and ``meta`` as a safetensors file, atomically, readable by all."""
+    from safetensors.torch import save_file
+
+    half = {k: (v.half() if v.is_floating_point() else v).contiguous() for k, v in tensors.items()}
     out = Path(out)
     with atomic_path(out) as tmp:
-        save_file(tensors, str(tmp), metadata=meta)
+        save_file(half, str(tmp), metadata=meta)
         os.chmod(tmp, 0o644)
     return out
 
@@ -64,22 +71,28 @@ def load_any_gnm(checkpoint: str | Path) -> tuple[object, float | None]:
     """(GNM in eval mode, its metres per waypoint unit or None) of any GNM file: ``'gnm-sim'`` (the shipped
     weights), a gnm-sim ``.safetensors`` file, an ``egonav train gnm`` checkpoint (which records its data's
     spacing) or an official ``.pth`` (None: the deployment's 0.05 m applies)."""
-    import torch
-
-    from egonav.checkpoints import CheckpointError
     from egonav.prediction.gnm import load_gnm
 
     if str(checkpoint) == "gnm-sim" or str(checkpoint).endswith(".safetensors"):
         model, meta = load_gnm_sim(None if str(checkpoint) == "gnm-sim" else checkpoint)
         return model, float(meta["metric_waypoint_spacing"])
-    model = load_gnm(checkpoint)
+    return load_gnm(checkpoint), recorded_spacing(checkpoint)
+
+
+def recorded_spacing(checkpoint: str | Path) -> float | None:
+    """The metric waypoint spacing (m per output unit) an egonav training checkpoint records; None for a file
+    that records none (an official release, which pickles whole modules, or a plain state_dict)."""
+    import torch
+
+    from egonav.checkpoints import CheckpointError
+
     try:
         state = torch.load(checkpoint, map_location="cpu", weights_only=True)
-    except Exception:  # an official release pickles whole modules: load_gnm has read it without them
-        return model, None
+    except Exception:  # an official release pickles whole modules: the loaders read it without them
+        return None
     if not isinstance(state, dict) or "metric_waypoint_spacing" not in state:
-        return model, None
+        return None
     spacing = state["metric_waypoint_spacing"]
     if not isinstance(spacing, (int, float)) or not spacing > 0:
         raise CheckpointError(f"{checkpoint}: metric_waypoint_spacing {spacing!r} is not a positive number")
-    return model, float(spacing)
+    return float(spacing)

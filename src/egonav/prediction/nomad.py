@@ -18,6 +18,7 @@ goal image has no effect.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,7 +31,8 @@ from egonav.prediction.efficientnet import FEATURES, EfficientNetB0, group_norm
 from egonav.prediction.vint import PositionalEncoding, pre_norm_encoder
 
 __all__ = ["ACTION_MAX", "ACTION_MIN", "NOMAD_IMAGE_SIZE", "ConditionalUnet1D", "DdpmSchedule", "DenseNetwork", "NoMaD",
-           "NoMaDRunner", "NoMaDVisionEncoder", "actions_from_deltas", "ddpm_schedule", "load_nomad", "sample_actions"]
+           "NoMaDParts", "NoMaDRunner", "NoMaDVisionEncoder", "actions_from_deltas", "ddpm_schedule", "ddpm_step",
+           "load_nomad", "sample_actions", "shared_context", "torch_parts"]
 
 NOMAD_IMAGE_SIZE = (96, 96)  # (width, height), as the official nomad.yaml
 TRAJECTORY_LENGTH = 8  # nomad.yaml len_traj_pred
@@ -61,21 +63,31 @@ class NoMaDVisionEncoder(nn.Module):
         self.register_buffer("_mean_weights", torch.tensor([[1.0] * tokens, [tokens / (tokens - 1)] * (tokens - 1) + [0.0]]),
                              persistent=False)
 
+    def frame_tokens(self, frames: torch.Tensor) -> torch.Tensor:
+        """(N, D) tokens of (N, 3, H, W) single frames."""
+        return self.compress_obs_enc(self.obs_encoder.pooled(frames))
+
+    def goal_token(self, current: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """(B, D) tokens of (B, 3, H, W) current frames stacked with their goals."""
+        return self.compress_goal_enc(self.goal_encoder.pooled(torch.cat([current, goal], 1)))
+
     def tokens(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """(B, context + 2, D) tokens before the positional encoding."""
         batch = obs.shape[0]
-        goal_token = self.compress_goal_enc(self.goal_encoder.pooled(torch.cat([obs[:, 3 * self.context_size:], goal], 1)))
         frames = torch.cat(torch.split(obs, 3, dim=1), dim=0)  # frame-major, as ViNT
-        obs_tokens = self.compress_obs_enc(self.obs_encoder.pooled(frames))
-        obs_tokens = obs_tokens.reshape(self.context_size + 1, batch, self.obs_encoding_size).transpose(0, 1)
-        return torch.cat([obs_tokens, goal_token.unsqueeze(1)], dim=1)
+        obs_tokens = self.frame_tokens(frames).reshape(self.context_size + 1, batch, self.obs_encoding_size)
+        goal_token = self.goal_token(obs[:, 3 * self.context_size:], goal)
+        return torch.cat([obs_tokens.transpose(0, 1), goal_token.unsqueeze(1)], dim=1)
+
+    def condition(self, tokens: torch.Tensor, goal_mask: torch.Tensor) -> torch.Tensor:
+        """(B, D) conditioning of (B, context + 2, D) tokens and (B,) goal masks (0 = used, 1 = masked)."""
+        mask = goal_mask.long()
+        encoded = self.sa_encoder(self.positional_encoding(tokens), src_key_padding_mask=self._ignored[mask])
+        return torch.mean(encoded * self._mean_weights[mask].unsqueeze(-1), dim=1)
 
     def forward(self, obs: torch.Tensor, goal: torch.Tensor, goal_mask: torch.Tensor) -> torch.Tensor:
         """(B, D) conditioning of (B, 3·(context + 1), H, W) frames, (B, 3, H, W) goals and (B,) int64 masks."""
-        mask = goal_mask.long()
-        encoded = self.sa_encoder(self.positional_encoding(self.tokens(obs, goal)),
-                                  src_key_padding_mask=self._ignored[mask])
-        return torch.mean(encoded * self._mean_weights[mask].unsqueeze(-1), dim=1)
+        return self.condition(self.tokens(obs, goal), goal_mask)
 
 
 class _Conv1dBlock(nn.Module):
@@ -186,10 +198,11 @@ class DenseNetwork(nn.Module):
 class NoMaD(nn.Module):
     """The released NoMaD: vision encoder, noise-prediction U-Net, distance head."""
 
-    def __init__(self, context_size: int = 3, encoding_size: int = 256, down_dims: tuple[int, ...] = (64, 128, 256)) -> None:
+    def __init__(self, context_size: int = 3, encoding_size: int = 256, down_dims: tuple[int, ...] = (64, 128, 256),
+                 attention_layers: int = 4) -> None:
         super().__init__()
-        self.vision_encoder = NoMaDVisionEncoder(context_size, encoding_size)
-        self.noise_pred_net = ConditionalUnet1D(2, encoding_size, down_dims=down_dims)
+        self.vision_encoder = NoMaDVisionEncoder(context_size, encoding_size, mha_num_attention_layers=attention_layers)
+        self.noise_pred_net = ConditionalUnet1D(2, encoding_size, down_dims=tuple(down_dims))
         self.dist_pred_net = DenseNetwork(encoding_size)
 
 
@@ -216,35 +229,36 @@ def ddpm_schedule(train_steps: int = 10, inference_steps: int = 10, max_beta: fl
     return DdpmSchedule(timesteps, betas, alphas_cumprod)
 
 
-def ddpm_step(noise: torch.Tensor, t: int, x: torch.Tensor, schedule: DdpmSchedule,
-              variance_noise: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+def ddpm_step(noise: np.ndarray, t: int, x: np.ndarray, schedule: DdpmSchedule,
+              variance_noise: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
     """One reverse step from ``x`` at step ``t`` given the predicted ``noise``: (x at the previous step, the
     clipped x̂₀). Float32, as the deployment's scheduler ("epsilon" prediction, clipped to [−1, 1])."""
     step = len(schedule.alphas_cumprod) // len(schedule.timesteps)
-    abar = torch.tensor(schedule.alphas_cumprod[t])
-    abar_prev = torch.tensor(schedule.alphas_cumprod[t - step]) if t - step >= 0 else torch.tensor(1.0)
-    alpha, beta = abar / abar_prev, 1 - abar / abar_prev
-    x0 = ((x - (1 - abar) ** 0.5 * noise) / abar ** 0.5).clamp(-1.0, 1.0)
-    mean = (abar_prev ** 0.5 * beta / (1 - abar)) * x0 + (alpha ** 0.5 * (1 - abar_prev) / (1 - abar)) * x
+    abar = schedule.alphas_cumprod[t]
+    abar_prev = schedule.alphas_cumprod[t - step] if t - step >= 0 else np.float32(1.0)
+    alpha, beta = abar / abar_prev, np.float32(1.0) - abar / abar_prev
+    x, noise = np.asarray(x, dtype=np.float32), np.asarray(noise, dtype=np.float32)
+    x0 = np.clip((x - np.sqrt(1 - abar) * noise) / np.sqrt(abar), -1.0, 1.0)
+    mean = (np.sqrt(abar_prev) * beta / (1 - abar)) * x0 + (np.sqrt(alpha) * (1 - abar_prev) / (1 - abar)) * x
     if t > 0 and variance_noise is not None:
-        variance = torch.clamp((1 - abar_prev) / (1 - abar) * beta, min=1e-20)
-        mean = mean + variance ** 0.5 * variance_noise
-    return mean, x0
+        variance = max((1 - abar_prev) / (1 - abar) * beta, np.float32(1e-20))
+        mean = mean + np.sqrt(variance) * np.asarray(variance_noise, dtype=np.float32)
+    return mean.astype(np.float32), x0.astype(np.float32)
 
 
-def sample_actions(net: ConditionalUnet1D, cond: torch.Tensor, initial: torch.Tensor, schedule: DdpmSchedule,
-                   variance_noise: torch.Tensor | None = None, generator: torch.Generator | None = None) -> torch.Tensor:
-    """Normalised action deltas (S, horizon, 2) by DDPM from ``initial`` noise, conditioned on ``cond`` (S, D).
+def sample_actions(predict_noise: Callable[[np.ndarray, int], np.ndarray], initial: np.ndarray, schedule: DdpmSchedule,
+                   variance_noise: np.ndarray | None = None, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Normalised action deltas (S, horizon, 2) by DDPM from ``initial`` noise; ``predict_noise(x, t)`` is the
+    conditioned noise network at step ``t``.
 
     ``variance_noise`` (steps − 1, S, horizon, 2): the noise added after each step but the last (drawn from
-    ``generator`` when None)."""
-    x = initial
+    ``rng`` when None)."""
+    x = np.asarray(initial, dtype=np.float32)
     for i, t in enumerate(schedule.timesteps):
-        noise = net(x, torch.tensor(int(t)), cond)
         z = None
         if t > 0:
-            z = variance_noise[i] if variance_noise is not None else torch.randn(x.shape, generator=generator)
-        x, _ = ddpm_step(noise, int(t), x, schedule, z)
+            z = variance_noise[i] if variance_noise is not None else rng.standard_normal(x.shape, dtype=np.float32)
+        x, _ = ddpm_step(predict_noise(x, int(t)), int(t), x, schedule, z)
     return x
 
 
@@ -257,50 +271,96 @@ def actions_from_deltas(deltas: np.ndarray) -> np.ndarray:
 
 def load_nomad(path: str | Path) -> NoMaD:
     """Load a NoMaD checkpoint strictly: the released file is a plain state_dict (``module.`` prefixes of
-    DataParallel training stripped); the context size is read from the positional encoding; every missing,
-    unexpected or mis-shaped key is named."""
+    DataParallel training stripped); the configuration (context size, encoding size, attention layers, the
+    U-Net's widths) is read from the tensors' shapes; every missing, unexpected or mis-shaped key is named."""
     state = {k.removeprefix("module."): v for k, v in load_state_dict_file(path).items()}
     try:
         tokens = state["vision_encoder.positional_encoding.pos_enc"].shape[1]
         encoding = state["vision_encoder.compress_obs_enc.weight"].shape[0]
+        stages = len({k.split(".")[2] for k in state if k.startswith("noise_pred_net.down_modules.")})
+        down_dims = tuple(state[f"noise_pred_net.down_modules.{k}.0.blocks.0.block.0.weight"].shape[0]
+                          for k in range(stages))
+        layers = len({k.split(".")[3] for k in state if k.startswith("vision_encoder.sa_encoder.layers.")})
     except (KeyError, IndexError) as err:
         raise CheckpointError(f"{path}: not a NoMaD checkpoint (no key {err})") from None
-    model = NoMaD(context_size=tokens - 2, encoding_size=encoding)
-    strict_load(model, state, f"NoMaD(context {tokens - 2}, encoding {encoding})")
+    model = NoMaD(context_size=tokens - 2, encoding_size=encoding, down_dims=down_dims, attention_layers=layers)
+    strict_load(model, state, f"NoMaD(context {tokens - 2}, encoding {encoding}, {layers} layers, U-Net {list(down_dims)})")
     return model.eval()
 
 
+@dataclass(frozen=True)
+class NoMaDParts:
+    """NoMaD's three networks as array functions (torch or onnxruntime): ``encode(obs, goal, goal_mask)`` → (B, D)
+    conditioning of B goals (a single context (1, …) is shared by all of them), ``predict_noise(x, t, cond)``
+    with (B, horizon, 2) samples and (B,) int64 steps → noise, ``distance(cond)`` → (B, 1); ``context_size``: the
+    past frames the encoder takes besides the current one; ``reset()``: forget what earlier frames left behind."""
+
+    encode: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    predict_noise: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+    distance: Callable[[np.ndarray], np.ndarray]
+    context_size: int
+    reset: Callable[[], None] = lambda: None
+
+
+def shared_context(encode: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]):
+    """``encode`` of a network that takes one context per goal, accepting a single context for all goals."""
+    def broadcasting(obs: np.ndarray, goal: np.ndarray, goal_mask: np.ndarray) -> np.ndarray:
+        return encode(np.repeat(obs, len(goal), axis=0) if len(obs) == 1 else obs, goal, goal_mask)
+    return broadcasting
+
+
+def torch_parts(model: NoMaD) -> NoMaDParts:
+    """The parts of a torch NoMaD (eval mode, no gradient; the process's thread count applied)."""
+    from egonav.runtime import apply_torch_threads
+
+    apply_torch_threads()
+    model = model.eval()
+
+    def run(function):
+        def wrapped(*arrays):
+            with torch.no_grad():
+                return function(*(torch.from_numpy(np.ascontiguousarray(a)) for a in arrays)).numpy()
+        return wrapped
+
+    return NoMaDParts(shared_context(run(model.vision_encoder)), run(model.noise_pred_net), run(model.dist_pred_net),
+                      model.vision_encoder.context_size)
+
+
 class NoMaDRunner:
-    """NoMaD in navigation mode as a predictor's network: (obs, goal) → (distance, waypoints (1, 8, 2)).
+    """NoMaD as a predictor's network: (obs, goal) → (distance, waypoints (1, 8, 2)).
 
-    The goal is used (mask 0); ``samples`` action sequences are drawn by DDPM from a generator seeded with
-    ``seed`` at every :meth:`reset` (the deployment draws unseeded noise; a seed makes episodes repeatable) and
-    the first is taken, un-normalised and summed as the deployment does."""
+    Navigation mode (``explore=False``, the default): the goal is used (mask 0). Exploration mode (the
+    deployment's explore.py): the goal is masked (mask 1) and replaced by Gaussian noise, so the samples follow
+    the context alone. ``samples`` action sequences are drawn by DDPM from a generator seeded with ``seed`` at
+    every :meth:`reset` (the deployment draws unseeded noise; a seed makes episodes repeatable) and the first
+    is taken, un-normalised and summed as the deployment does."""
 
-    def __init__(self, model: NoMaD, samples: int = DEPLOYMENT_SAMPLES, seed: int = 0) -> None:
-        from egonav.runtime import apply_torch_threads
-
-        apply_torch_threads()
-        self.model, self.samples, self.seed = model.eval(), samples, seed
+    def __init__(self, parts: NoMaDParts, samples: int = DEPLOYMENT_SAMPLES, seed: int = 0, explore: bool = False) -> None:
+        self.parts, self.samples, self.seed, self.explore = parts, samples, seed, explore
         self.schedule = ddpm_schedule()
-        self.generator = torch.Generator().manual_seed(seed)
+        self.rng = np.random.default_rng(seed)
 
     def reset(self) -> None:
-        self.generator.manual_seed(self.seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.parts.reset()
 
-    @torch.no_grad()
     def distances(self, obs: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """(B,) temporal distances from one context (1, 12, 96, 96) to B goals (B, 3, 96, 96), goals used."""
-        batch = goals.shape[0]
-        cond = self.model.vision_encoder(torch.from_numpy(np.repeat(obs, batch, axis=0)), torch.from_numpy(goals),
-                                         torch.zeros(batch, dtype=torch.long))
-        return self.model.dist_pred_net(cond).numpy().ravel()
+        cond = self.parts.encode(obs, goals, np.zeros(goals.shape[0], dtype=np.int64))
+        return self.parts.distance(cond).ravel()
 
-    @torch.no_grad()
     def __call__(self, obs: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        cond = self.model.vision_encoder(torch.from_numpy(obs), torch.from_numpy(goal), torch.zeros(1, dtype=torch.long))
-        dist = self.model.dist_pred_net(cond)
-        initial = torch.randn((self.samples, TRAJECTORY_LENGTH, 2), generator=self.generator)
-        deltas = sample_actions(self.model.noise_pred_net, cond.repeat(self.samples, 1), initial, self.schedule,
-                                generator=self.generator)
-        return dist.numpy(), actions_from_deltas(deltas.numpy())[:1]
+        if self.explore:
+            goal = self.rng.standard_normal(goal.shape, dtype=np.float32)
+        cond = self.parts.encode(obs, goal, np.full(1, int(self.explore), dtype=np.int64))
+        dist = self.parts.distance(cond)
+        conds = np.repeat(cond, self.samples, axis=0)
+        steps = np.empty(self.samples, dtype=np.int64)
+
+        def predict_noise(x: np.ndarray, t: int) -> np.ndarray:
+            steps.fill(t)
+            return self.parts.predict_noise(x, steps, conds)
+
+        initial = self.rng.standard_normal((self.samples, TRAJECTORY_LENGTH, 2), dtype=np.float32)
+        deltas = sample_actions(predict_noise, initial, self.schedule, rng=self.rng)
+        return dist, actions_from_deltas(deltas)[:1]

@@ -44,6 +44,7 @@ resumed from its checkpoint draws the same samples as one that was never interru
 
 from __future__ import annotations
 
+import itertools
 import pickle
 import time
 from dataclasses import dataclass
@@ -57,10 +58,10 @@ from torch.nn import functional as F
 
 from egonav.files import atomic_path
 from egonav.geometry import Pose2D
-from egonav.prediction.gnm import GNM, normalise_frames, resize_frame
+from egonav.prediction.gnm import GNM, IMAGE_SIZE, normalise_frames, resize_frame
 
-__all__ = ["OFFICIAL_START", "TrainConfig", "TrajectoryDataset", "expected_distance_label", "gnm_loss",
-           "init_output_biases", "learning_rate", "seed_epoch_sampling", "train_gnm"]
+__all__ = ["OFFICIAL_START", "TrainConfig", "TrajectoryDataset", "augmented", "expected_distance_label", "gnm_loss",
+           "init_output_biases", "learning_rate", "recalibrate_batch_norm", "seed_epoch_sampling", "train_gnm"]
 
 MAX_DIST, MIN_ACTION_DIST, MAX_ACTION_DIST = 20, 2, 10
 ALPHA = 0.5
@@ -82,11 +83,14 @@ class TrainConfig:
 
 
 class TrajectoryDataset(torch.utils.data.Dataset):
-    """Every frame with a full context and 5 future frames is a sample; goals (and augmentations, with
-    ``augment``) are drawn per access."""
+    """Every frame with a full context and ``len_traj_pred`` future frames is a sample; goals (and augmentations,
+    with ``augment``) are drawn per access. ``image_size`` (width, height): the frames' size in memory (GNM's and
+    ViNT's 85×64, NoMaD's 96×96); ``learn_angle``: labels with (cos, sin) of the relative yaw; ``action_range``:
+    the exclusive bounds of the goal distance (frames) at which actions are trained."""
 
     def __init__(self, root: Path, context_size: int = 5, len_traj_pred: int = 5, seed: int = 0,
-                 augment: bool = False) -> None:
+                 augment: bool = False, image_size: tuple[int, int] = IMAGE_SIZE, learn_angle: bool = True,
+                 action_range: tuple[int, int] = (MIN_ACTION_DIST, MAX_ACTION_DIST)) -> None:
         root = Path(root)
         info_path = root / "dataset.yaml"
         if not info_path.is_file():
@@ -97,11 +101,12 @@ class TrajectoryDataset(torch.utils.data.Dataset):
             with open(folder / "traj_data.pkl", "rb") as f:
                 data = pickle.load(f)
             pos, yaw = np.asarray(data["position"]), np.asarray(data["yaw"])
-            frames = np.stack([_read_resized(folder / f"{i}.jpg") for i in range(len(pos))])
+            frames = np.stack([_read_resized(folder / f"{i}.jpg", image_size) for i in range(len(pos))])
             self.trajectories.append((frames, pos, yaw))
         if not self.trajectories:
             raise ValueError(f"{root}: no trajectory folders with traj_data.pkl")
         self.context_size, self.len_traj_pred, self.augment = context_size, len_traj_pred, augment
+        self.learn_angle, self.action_range = learn_angle, action_range
         self.index = [(t, i) for t, (_, pos, _) in enumerate(self.trajectories)
                       for i in range(context_size, len(pos) - len_traj_pred)]
         self.rng = np.random.default_rng(seed)
@@ -110,10 +115,13 @@ class TrajectoryDataset(torch.utils.data.Dataset):
         return len(self.index)
 
     def labels(self, t: int, i: int) -> np.ndarray:
-        """(len_traj_pred, 4) action label of frame ``i`` of trajectory ``t``: future positions in the
-        robot frame (x forward, y left) in waypoint spacings, and (cos, sin) of the relative yaw."""
+        """(len_traj_pred, 4 or 2) action label of frame ``i`` of trajectory ``t``: future positions in the
+        robot frame (x forward, y left) in waypoint spacings, and (with ``learn_angle``) (cos, sin) of the
+        relative yaw."""
         _, pos, yaw = self.trajectories[t]
         local = self.robot_frame(t, i, pos[i + 1:i + 1 + self.len_traj_pred]) / self.spacing
+        if not self.learn_angle:
+            return local.astype(np.float32)
         dyaw = yaw[i + 1:i + 1 + self.len_traj_pred] - yaw[i]
         return np.column_stack([local, np.cos(dyaw), np.sin(dyaw)]).astype(np.float32)
 
@@ -122,37 +130,57 @@ class TrajectoryDataset(torch.utils.data.Dataset):
         _, pos, yaw = self.trajectories[t]
         return Pose2D(float(pos[i, 0]), float(pos[i, 1]), float(yaw[i])).inverse().apply(points)
 
+    def draw_goal(self, t: int, i: int) -> tuple[np.ndarray, int, bool]:
+        """(goal frame, distance label in frames, negative) for frame ``i`` of trajectory ``t``: the frame d
+        ahead, d uniform in 1 … MAX_DIST (clipped at the trajectory's end), or with probability 1/(MAX_DIST + 1)
+        a frame of another trajectory (a negative, label MAX_DIST)."""
+        pos = self.trajectories[t][1]
+        if self.rng.random() < 1.0 / (MAX_DIST + 1) and len(self.trajectories) > 1:
+            other = int(self.rng.choice([u for u in range(len(self.trajectories)) if u != t]))
+            frames = self.trajectories[other][0]
+            return frames[int(self.rng.integers(len(frames)))], MAX_DIST, True
+        d = min(int(self.rng.integers(1, MAX_DIST + 1)), len(pos) - 1 - i)
+        return self.trajectories[t][0][i + d], d, False
+
+    def action_mask(self, dist: int, negative: bool) -> float:
+        """1.0 where the actions are trained: the distance inside ``action_range`` (exclusive) and not a negative."""
+        low, high = self.action_range
+        return float(low < dist < high and not negative)
+
     def __getitem__(self, k: int):
         t, i = self.index[k]
-        frames, pos, _ = self.trajectories[t]
+        frames = self.trajectories[t][0]
         context = list(frames[i - self.context_size:i + 1])
-        negative = self.rng.random() < 1.0 / (MAX_DIST + 1) and len(self.trajectories) > 1
-        if negative:
-            other = int(self.rng.choice([u for u in range(len(self.trajectories)) if u != t]))
-            goal, dist = self.trajectories[other][0][int(self.rng.integers(len(self.trajectories[other][1])))], MAX_DIST
-        else:
-            d = min(int(self.rng.integers(1, MAX_DIST + 1)), len(pos) - 1 - i)
-            goal, dist = frames[i + d], d
+        goal, dist, negative = self.draw_goal(t, i)
         action = self.labels(t, i)
         images = context + [goal]
         if self.augment:
             images, action = self._augmented(images, action)
-        mask = float(MIN_ACTION_DIST < dist < MAX_ACTION_DIST and not negative)
         stacked = normalise_frames(images)[0]
         return (torch.from_numpy(stacked[:-3].copy()), torch.from_numpy(stacked[-3:].copy()),
-                torch.tensor([float(dist)]), torch.from_numpy(action), torch.tensor(mask))
+                torch.tensor([float(dist)]), torch.from_numpy(action), torch.tensor(self.action_mask(dist, negative)))
 
     def _augmented(self, images: list[np.ndarray], action: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-        if self.rng.random() < 0.5:
-            images = [img[:, ::-1] for img in images]
-            action = action * np.array([1.0, -1.0, 1.0, -1.0], dtype=np.float32)
-        gain, offset = self.rng.uniform(0.7, 1.3), self.rng.uniform(-20.0, 20.0)
-        return [np.clip(img.astype(np.float32) * gain + offset, 0.0, 255.0) for img in images], action
+        mirror, gain, offset = self.draw_augmentation()
+        return augmented(images, action, mirror, gain, offset)
+
+    def draw_augmentation(self) -> tuple[bool, float, float]:
+        """(mirror, gain, offset): a horizontal mirror with probability 0.5, gain 0.7–1.3, offset ±20 grey levels."""
+        return bool(self.rng.random() < 0.5), float(self.rng.uniform(0.7, 1.3)), float(self.rng.uniform(-20.0, 20.0))
 
 
-def _read_resized(path: Path) -> np.ndarray:
+def augmented(images, action: np.ndarray, mirror: bool, gain: float, offset: float):
+    """(images, action) after a mirror (images flipped left-right; the labels' lateral coordinate and yaw sine
+    change sign) and a brightness/contrast change, clipped to 0…255. ``images``: (…, H, W, 3) arrays."""
+    if mirror:
+        images = [img[..., ::-1, :] for img in images]
+        action = action * np.array([1.0, -1.0, 1.0, -1.0][:action.shape[-1]], dtype=np.float32)
+    return [np.clip(np.asarray(img, dtype=np.float32) * gain + offset, 0.0, 255.0) for img in images], action
+
+
+def _read_resized(path: Path, size: tuple[int, int]) -> np.ndarray:
     with Image.open(path) as img:
-        return resize_frame(np.asarray(img.convert("RGB")))
+        return resize_frame(np.asarray(img.convert("RGB")), size)
 
 
 def gnm_loss(dist_pred, action_pred, dist, action, mask) -> torch.Tensor:
@@ -193,9 +221,9 @@ def learning_rate(step: int, config: TrainConfig) -> float:
     return config.lr * min(1.0, (step + 1) / config.warmup_steps)
 
 
-def recalibrate_batch_norm(model: torch.nn.Module, loader, batches: int, device: str) -> None:
-    """Re-estimate every BatchNorm's running mean/variance as the cumulative average over ``batches``
-    batches with the current weights (train-mode forward passes without gradient)."""
+def recalibrate_batch_norm(model: torch.nn.Module, batches, forward) -> None:
+    """Re-estimate every BatchNorm's running mean/variance as the cumulative average over ``batches`` with the
+    current weights: ``forward(batch)`` runs the model in train mode, without gradient."""
     norms = [m for m in model.modules() if isinstance(m, torch.nn.modules.batchnorm._BatchNorm)]
     momenta = [m.momentum for m in norms]
     for m in norms:
@@ -203,10 +231,8 @@ def recalibrate_batch_norm(model: torch.nn.Module, loader, batches: int, device:
         m.momentum = None
     model.train()
     with torch.no_grad():
-        for k, (obs, goal, *_) in enumerate(loader):
-            if k >= batches:
-                break
-            model(obs.to(device), goal.to(device))
+        for batch in batches:
+            forward(batch)
     for m, momentum in zip(norms, momenta):
         m.momentum = momentum
     model.eval()
@@ -280,7 +306,8 @@ def train_gnm(data_dir: Path, out: Path, config: TrainConfig, log=print) -> Path
             loss.backward()
             optimiser.step()
             losses.append(loss.item())
-        recalibrate_batch_norm(model, loader, BN_CALIBRATION_BATCHES, config.device)
+        recalibrate_batch_norm(model, itertools.islice(loader, BN_CALIBRATION_BATCHES),
+                               lambda batch: model(batch[0].to(config.device), batch[1].to(config.device)))
         with atomic_path(out) as tmp:
             torch.save({"model": model.state_dict(), "optimizer": optimiser.state_dict(), "epoch": epoch,
                         "metric_waypoint_spacing": dataset.spacing, **({"init": init} if init else {})}, tmp)

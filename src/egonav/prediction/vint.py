@@ -90,21 +90,32 @@ class ViNT(nn.Module):
         self.dist_predictor = nn.Sequential(nn.Linear(32, 1))
         self.action_predictor = nn.Sequential(nn.Linear(32, len_traj_pred * self.num_action_params))
 
+    def frame_tokens(self, frames: torch.Tensor) -> torch.Tensor:
+        """(N, D) tokens of (N, 3, H, W) single frames (the observation encoder and its compression)."""
+        return self.compress_obs_enc(self.obs_encoder.pooled(frames))
+
+    def goal_token(self, current: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
+        """(B, D) goal tokens of (B, 3, H, W) current frames and goals (late fusion: the goal alone)."""
+        goal_input = goal if self.late_fusion else torch.cat([current, goal], dim=1)
+        return self.compress_goal_enc(self.goal_encoder.pooled(goal_input))
+
     def tokens(self, obs: torch.Tensor, goal: torch.Tensor) -> torch.Tensor:
         """(B, context + 2, D) tokens of (B, 3·(context + 1), H, W) frames (oldest first) and (B, 3, H, W) goals."""
         batch = obs.shape[0]
-        goal_input = goal if self.late_fusion else torch.cat([obs[:, 3 * self.context_size:], goal], dim=1)
-        goal_token = self.compress_goal_enc(self.goal_encoder.pooled(goal_input)).unsqueeze(1)
         frames = torch.cat(torch.split(obs, 3, dim=1), dim=0)  # frame-major: all batches' oldest frames first
-        obs_tokens = self.compress_obs_enc(self.obs_encoder.pooled(frames))
-        obs_tokens = obs_tokens.reshape(self.context_size + 1, batch, self.obs_encoding_size).transpose(0, 1)
-        return torch.cat([obs_tokens, goal_token], dim=1)
+        obs_tokens = self.frame_tokens(frames).reshape(self.context_size + 1, batch, self.obs_encoding_size)
+        goal_token = self.goal_token(obs[:, 3 * self.context_size:], goal)
+        return torch.cat([obs_tokens.transpose(0, 1), goal_token.unsqueeze(1)], dim=1)
+
+    def outputs(self, tokens: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """(distance (B, 1), actions (B, len_traj_pred, 4 or 2)) of (B, context + 2, D) tokens, normalised units."""
+        final = self.decoder(tokens)
+        return self.dist_predictor(final), waypoint_actions(self.action_predictor(final), self.len_trajectory_pred,
+                                                            self.learn_angle)
 
     def forward(self, obs: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(distance (B, 1), actions (B, len_traj_pred, 4 or 2)) in normalised units."""
-        final = self.decoder(self.tokens(obs, goal))
-        return self.dist_predictor(final), waypoint_actions(self.action_predictor(final), self.len_trajectory_pred,
-                                                            self.learn_angle)
+        return self.outputs(self.tokens(obs, goal))
 
 
 def load_vint(path: str | Path) -> ViNT:
