@@ -247,17 +247,23 @@ def test_evaluation_prints_a_row_per_network(trained, data_dir):
         assert f"| {name} |" in result.output
 
 
-@pytest.mark.parametrize("runtime", ["torch", "onnxruntime"])
-def test_the_split_vint_gives_the_whole_networks_outputs(runtime, tmp_path):
+def _saved_tiny(kind: str, runtime: str, tmp_path):
+    """(a seeded tiny network of ``kind``, its state_dict file) for a test on ``runtime``."""
     if runtime == "onnxruntime":
         pytest.importorskip("onnxruntime")
-    from egonav.prediction.factored import factored_vint_runner
-    from egonav.prediction.vint import ViNT
+    from egonav.prediction.sim_networks import build_network
 
     torch.manual_seed(0)
-    model = ViNT(**TINY["vint"]).eval()
-    weights = tmp_path / "w.pt"
-    torch.save(model.state_dict(), weights)
+    model = build_network(kind, TINY[kind]).eval()
+    torch.save(model.state_dict(), tmp_path / "w.pt")
+    return model, tmp_path / "w.pt"
+
+
+@pytest.mark.parametrize("runtime", ["torch", "onnxruntime"])
+def test_the_split_vint_gives_the_whole_networks_outputs(runtime, tmp_path):
+    from egonav.prediction.factored import factored_vint_runner
+
+    model, weights = _saved_tiny("vint", runtime, tmp_path)
     runner = factored_vint_runner(model, runtime, weights)
     rng = np.random.default_rng(0)
     frames = rng.standard_normal((7, 3, 64, 85)).astype(np.float32)
@@ -272,15 +278,10 @@ def test_the_split_vint_gives_the_whole_networks_outputs(runtime, tmp_path):
 
 @pytest.mark.parametrize("runtime", ["torch", "onnxruntime"])
 def test_the_split_nomad_encoder_gives_the_whole_encoders_conditioning(runtime, tmp_path):
-    if runtime == "onnxruntime":
-        pytest.importorskip("onnxruntime")
     from egonav.prediction.factored import factored_nomad_parts
-    from egonav.prediction.nomad import NoMaD, torch_parts
+    from egonav.prediction.nomad import torch_parts
 
-    torch.manual_seed(0)
-    model = NoMaD(**TINY["nomad"]).eval()
-    weights = tmp_path / "w.pt"
-    torch.save(model.state_dict(), weights)
+    model, weights = _saved_tiny("nomad", runtime, tmp_path)
     split, whole = factored_nomad_parts(model, runtime, weights), torch_parts(model)
     rng = np.random.default_rng(1)
     obs = rng.standard_normal((1, 12, 96, 96)).astype(np.float32)
@@ -289,8 +290,9 @@ def test_the_split_nomad_encoder_gives_the_whole_encoders_conditioning(runtime, 
     np.testing.assert_allclose(split.encode(obs, goals, mask), whole.encode(obs, goals, mask), atol=1e-4)
 
 
-def test_naming_a_nomad_predictor_sets_its_context_of_three():
+def test_naming_a_predictor_sets_its_released_context():
     from egonav.prediction import predictor_overrides
 
     assert predictor_overrides("nomad-sim")["prediction.context_size"] == 3
-    assert "prediction.context_size" not in predictor_overrides("vint-sim")
+    assert predictor_overrides("gnm-sim")["prediction.context_size"] == 5  # also on top of the nomad preset
+    assert "prediction.context_size" not in predictor_overrides("map-poses")

@@ -213,10 +213,15 @@ def export_gnm(checkpoint: str, out_file: Path) -> None:
     """Write a GNM checkpoint as ONNX and check it against torch (gnm-sim weights record their metres
     per unit in the ONNX metadata)."""
     from egonav.prediction.gnm_sim import load_any_gnm
-    from egonav.prediction.onnx_gnm import check_gnm_export, export_gnm_onnx
 
     require_writable(out_file)
-    model, metres_per_unit = load_any_gnm(checkpoint)
+    _export_checked(*load_any_gnm(checkpoint), out_file)
+
+
+def _export_checked(model, metres_per_unit: float | None, out_file: Path) -> None:
+    """Write a GNM or a ViNT (the same inputs and outputs) as ONNX and print its gap to torch."""
+    from egonav.prediction.onnx_gnm import check_gnm_export, export_gnm_onnx
+
     export_gnm_onnx(model, out_file, metres_per_unit=metres_per_unit)
     click.echo(f"wrote {out_file}; onnxruntime vs torch on a random input: max |difference| "
                f"{check_gnm_export(model, out_file):.2e}")
@@ -230,14 +235,10 @@ def export_gnm(checkpoint: str, out_file: Path) -> None:
 def export_vint(checkpoint: str, out_file: Path) -> None:
     """Write a ViNT checkpoint as ONNX (inputs obs, goal; outputs distance, actions) checked against torch
     (vint-sim weights record their metres per unit in the ONNX metadata)."""
-    from egonav.prediction.onnx_gnm import check_gnm_export, export_gnm_onnx
     from egonav.prediction.sim_networks import load_any_network
 
     require_writable(out_file)
-    model, metres_per_unit = load_any_network("vint", checkpoint)
-    export_gnm_onnx(model, out_file, metres_per_unit=metres_per_unit)
-    click.echo(f"wrote {out_file}; onnxruntime vs torch on a random input: max |difference| "
-               f"{check_gnm_export(model, out_file):.2e}")
+    _export_checked(*load_any_network("vint", checkpoint), out_file)
 
 
 @export_group.command("nomad")

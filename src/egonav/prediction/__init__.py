@@ -38,6 +38,8 @@ PREDICTORS.register("gnm-onnx", "egonav.prediction.onnx_gnm:onnx_predictor", doc
                     "(onnxruntime)", needs_checkpoint=True)
 
 NOMAD_PREDICTORS = ("nomad", "nomad-sim", "nomad-onnx")
+RELEASED_CONTEXT = {**{name: 3 for name in NOMAD_PREDICTORS},
+                    **{name: 5 for name in ("gnm", "gnm-sim", "gnm-onnx", "vint", "vint-sim", "vint-onnx")}}
 
 
 @dataclass(frozen=True)
@@ -81,11 +83,12 @@ def make_predictor(config: PredictionConfig, camera: PinholeCamera) -> WaypointP
 
 
 def predictor_overrides(spec: str) -> dict[str, object]:
-    """Config overrides of a ``--predictor`` value: 'default' (none), 'NAME' or 'NAME:CHECKPOINT'; a NoMaD also
-    sets its context of 3 frames (nomad.yaml)."""
+    """Config overrides of a ``--predictor`` value: 'default' (none), 'NAME' or 'NAME:CHECKPOINT'; a learned
+    predictor also sets its released context (NoMaD 3 frames, nomad.yaml; GNM and ViNT 5), so that a preset of
+    one model can run another."""
     if spec == "default":
         return {}
     name, _, checkpoint = spec.partition(":")
     PREDICTORS.entry(name)
-    context = {"prediction.context_size": 3} if name in NOMAD_PREDICTORS else {}
+    context = {"prediction.context_size": RELEASED_CONTEXT[name]} if name in RELEASED_CONTEXT else {}
     return {"prediction.predictor": name, "prediction.checkpoint": checkpoint, **context}
