@@ -162,6 +162,8 @@ def test_the_nomad_predictor_samples_repeatably_after_a_reset(nomad, tmp_path):
     assert runs[0].waypoints.shape == (8, 3)
     np.testing.assert_array_equal(runs[0].waypoints, runs[1].waypoints)
     np.testing.assert_array_equal(runs[0].waypoint, runs[0].waypoints[2])
-    with pytest.raises(ValueError, match="torch only"):
-        make_predictor(PredictionConfig(predictor="nomad", checkpoint=str(tmp_path / "nomad.pth"), context_size=3,
-                                        runtime="onnxruntime"), RobotConfig().camera())
+    on_torch = make_predictor(PredictionConfig(predictor="nomad", checkpoint=str(tmp_path / "nomad.pth"),
+                                               context_size=3, runtime="torch"), RobotConfig().camera())
+    for i, frame in enumerate(frames):
+        on_torch.push(frame, 0.25 * i)
+    np.testing.assert_allclose(on_torch.predict(goal).waypoints, runs[0].waypoints, atol=1e-3)  # auto: onnxruntime
