@@ -75,7 +75,8 @@ def test_a_registered_descriptor_becomes_a_configuration_choice():
 
 def test_a_predictor_spec_is_name_and_checkpoint():
     assert predictor_overrides("default") == {}
-    assert predictor_overrides("gnm:/w/gnm.pth") == {"prediction.predictor": "gnm", "prediction.checkpoint": "/w/gnm.pth"}
+    assert predictor_overrides("gnm:/w/gnm.pth") == {"prediction.predictor": "gnm", "prediction.checkpoint": "/w/gnm.pth",
+                                                     "prediction.context_size": 5}  # GNM's released context
     with pytest.raises(UnknownBackendError, match="unknown waypoint predictor 'teleport'"):
         predictor_overrides("teleport")
 
