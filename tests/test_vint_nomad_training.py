@@ -103,6 +103,7 @@ def test_nomad_loss_is_zero_when_nothing_is_trained(data_dir, monkeypatch):
     assert loss.item() == 0.0
 
 
+@pytest.mark.slow  # trains or evaluates several times; `make test-slow`
 def test_nomad_trains_and_resumes_to_the_same_weights(data_dir, tmp_path, monkeypatch):
     config = NetworkTrainConfig(model="nomad", epochs=2, batch=8, run=4, architecture=TINY["nomad"], warmup_steps=2)
     straight = train_network(data_dir, tmp_path / "straight.pt", config, log=lambda _: None)
@@ -121,6 +122,7 @@ def test_nomad_trains_and_resumes_to_the_same_weights(data_dir, tmp_path, monkey
     assert load_nomad(straight).vision_encoder.context_size == 3  # the checkpoint loads as a NoMaD
 
 
+@pytest.mark.slow  # trains or evaluates several times; `make test-slow`
 def test_a_checkpoint_of_another_network_is_refused(data_dir, tmp_path):
     out = tmp_path / "vint.pt"
     train_network(data_dir, out, NetworkTrainConfig(model="vint", epochs=1, batch=8, run=4,
@@ -239,6 +241,7 @@ def test_vint_sim_file_runs_as_a_predictor_on_both_runtimes(trained, frames):
     np.testing.assert_allclose(ways[0], ways[1], atol=1e-4)
 
 
+@pytest.mark.slow  # trains or evaluates several times; `make test-slow`
 def test_evaluation_prints_a_row_per_network(trained, data_dir):
     result = CliRunner().invoke(main, ["evaluate", "predictors", "--data", str(data_dir), "--checkpoint", "gnm-sim",
                                        "--vint", str(trained["vint"][1]), "--nomad", str(trained["nomad"][1])])
