@@ -33,7 +33,7 @@ PREDICTORS.register("nomad", "egonav.prediction.gnm_runtime:nomad_predictor", do
 PREDICTORS.register("nomad-sim", "egonav.prediction.gnm_runtime:nomad_sim_predictor",
                     doc="the shipped simulator-trained NoMaD (context_size 3; checkpoint: another nomad-sim file, optional)")
 PREDICTORS.register("nomad-onnx", "egonav.prediction.gnm_runtime:nomad_onnx_predictor", doc="NoMaD exported to a "
-                    "folder of three ONNX files (onnxruntime, no torch; context_size 3)", needs_checkpoint=True)
+                    "folder of three ONNX files (onnxruntime; context_size 3)", needs_checkpoint=True)
 PREDICTORS.register("gnm-onnx", "egonav.prediction.onnx_gnm:onnx_predictor", doc="GNM exported to ONNX "
                     "(onnxruntime)", needs_checkpoint=True)
 

@@ -141,7 +141,7 @@ def nomad_sim_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
 
 def nomad_onnx_predictor(config: PredictionConfig, camera=None) -> GnmPredictor:
     """Registry factory of ``nomad-onnx``: a folder written by ``egonav export nomad`` (``config.checkpoint``) on
-    onnxruntime, with no torch; the context size is read from the encoder's input."""
+    onnxruntime (the NumPy sampler); the context size is read from the encoder's input."""
     from egonav.prediction.onnx_nomad import onnx_parts
 
     return _nomad(config, onnx_parts(config.checkpoint), f"nomad-onnx:{Path(config.checkpoint).name}")

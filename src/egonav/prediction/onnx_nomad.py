@@ -1,5 +1,5 @@
 """NoMaD as three ONNX files (``vision_encoder.onnx``, ``noise_pred.onnx``, ``dist_pred.onnx``, the split of the
-official deployment) and its sampler on onnxruntime, with no torch at run time.
+official deployment) and its sampler on onnxruntime (the DDPM steps in NumPy).
 
 Inputs and outputs (dynamic batch): the vision encoder takes ``obs`` (B, 3·(context + 1), 96, 96), ``goal``
 (B, 3, 96, 96) and ``goal_mask`` (B,) int64 (0 = goal used, 1 = masked) and gives ``cond`` (B, D); the noise
