@@ -24,7 +24,8 @@ import torch
 from torch import nn
 
 __all__ = ["FactoredVintRunner", "FrameTokenCache", "NoMaDCondition", "ViNTHead", "factored_nomad_parts",
-           "factored_vint_runner"]
+           "factored_vint_runner",
+           "torch_function"]
 
 
 class _Frames(nn.Module):
@@ -107,7 +108,7 @@ class FactoredVintRunner:
         return np.asarray(self.head(tokens, np.repeat(obs[:, -3:], batch, axis=0), goals)[0]).ravel()
 
 
-def _torch_function(module: nn.Module, outputs: int = 1):
+def torch_function(module: nn.Module, outputs: int = 1):
     """``module`` as a NumPy function, eval mode, no gradient (``outputs`` > 1: a tuple of arrays)."""
     module = module.eval()
 
@@ -150,7 +151,7 @@ def factored_vint_runner(model: nn.Module, runtime: str, weights: str | Path | N
         from egonav.runtime import apply_torch_threads
 
         apply_torch_threads()
-        return FactoredVintRunner(_torch_function(frames_module), _torch_function(head, outputs=2))
+        return FactoredVintRunner(torch_function(frames_module), torch_function(head, outputs=2))
     from egonav.runtime import cached_export
 
     frame = _example_frames(VINT_IMAGE_SIZE)
@@ -175,8 +176,8 @@ def factored_nomad_parts(model: nn.Module, runtime: str, weights: str | Path | N
         from egonav.runtime import apply_torch_threads
 
         apply_torch_threads()
-        frames, conditioned = _torch_function(frames_module), _torch_function(condition)
-        noise, distance = _torch_function(model.noise_pred_net), _torch_function(model.dist_pred_net)
+        frames, conditioned = torch_function(frames_module), torch_function(condition)
+        noise, distance = torch_function(model.noise_pred_net), torch_function(model.dist_pred_net)
     else:
         from egonav.runtime import cached_export
 

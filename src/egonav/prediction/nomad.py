@@ -311,19 +311,13 @@ def shared_context(encode: Callable[[np.ndarray, np.ndarray, np.ndarray], np.nda
 
 def torch_parts(model: NoMaD) -> NoMaDParts:
     """The parts of a torch NoMaD (eval mode, no gradient; the process's thread count applied)."""
+    from egonav.prediction.factored import torch_function
     from egonav.runtime import apply_torch_threads
 
     apply_torch_threads()
     model = model.eval()
-
-    def run(function):
-        def wrapped(*arrays):
-            with torch.no_grad():
-                return function(*(torch.from_numpy(np.ascontiguousarray(a)) for a in arrays)).numpy()
-        return wrapped
-
-    return NoMaDParts(shared_context(run(model.vision_encoder)), run(model.noise_pred_net), run(model.dist_pred_net),
-                      model.vision_encoder.context_size)
+    return NoMaDParts(shared_context(torch_function(model.vision_encoder)), torch_function(model.noise_pred_net),
+                      torch_function(model.dist_pred_net), model.vision_encoder.context_size)
 
 
 class NoMaDRunner:
