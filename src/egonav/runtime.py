@@ -24,7 +24,7 @@ from egonav.params import param
 from egonav.registry import BackendUnavailableError
 
 __all__ = ["RUNTIMES", "apply_torch_threads", "cached_export", "choose_runtime", "export_cache_dir", "file_digest",
-           "importable", "inference_threads", "runtime_param", "set_threads"]
+           "importable", "inference_threads", "runtime_param", "set_threads", "torch_function"]
 
 RUNTIMES = ("auto", "onnxruntime", "torch")
 EXPORT_FORMAT = "1"
@@ -125,3 +125,19 @@ def apply_torch_threads() -> None:
         import torch
 
         torch.set_num_threads(threads)
+
+
+def torch_function(module, outputs: int = 1) -> Callable:
+    """A torch ``module`` as a NumPy function: eval mode, no gradient, arrays in and out (``outputs`` > 1: the
+    module returns that many tensors, the function a tuple of arrays)."""
+    import numpy as np
+    import torch
+
+    module = module.eval()
+
+    def run(*arrays):
+        with torch.no_grad():
+            result = module(*(torch.from_numpy(np.ascontiguousarray(a)) for a in arrays))
+        return tuple(r.numpy() for r in result) if outputs > 1 else result.numpy()
+
+    return run

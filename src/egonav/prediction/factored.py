@@ -24,8 +24,7 @@ import torch
 from torch import nn
 
 __all__ = ["FactoredVintRunner", "FrameTokenCache", "NoMaDCondition", "ViNTHead", "factored_nomad_parts",
-           "factored_vint_runner",
-           "torch_function"]
+           "factored_vint_runner"]
 
 
 class _Frames(nn.Module):
@@ -108,18 +107,6 @@ class FactoredVintRunner:
         return np.asarray(self.head(tokens, np.repeat(obs[:, -3:], batch, axis=0), goals)[0]).ravel()
 
 
-def torch_function(module: nn.Module, outputs: int = 1):
-    """``module`` as a NumPy function, eval mode, no gradient (``outputs`` > 1: a tuple of arrays)."""
-    module = module.eval()
-
-    def run(*arrays):
-        with torch.no_grad():
-            result = module(*(torch.from_numpy(np.ascontiguousarray(a)) for a in arrays))
-        return tuple(r.numpy() for r in result) if outputs > 1 else result.numpy()
-
-    return run
-
-
 def _example_frames(model_size: tuple[int, int]) -> torch.Tensor:
     width, height = model_size
     return torch.zeros(1, 3, height, width)
@@ -148,7 +135,7 @@ def factored_vint_runner(model: nn.Module, runtime: str, weights: str | Path | N
 
     frames_module, head = _Frames(model.eval()), ViNTHead(model)
     if runtime == "torch":
-        from egonav.runtime import apply_torch_threads
+        from egonav.runtime import apply_torch_threads, torch_function
 
         apply_torch_threads()
         return FactoredVintRunner(torch_function(frames_module), torch_function(head, outputs=2))
@@ -173,7 +160,7 @@ def factored_nomad_parts(model: nn.Module, runtime: str, weights: str | Path | N
     encoder = model.vision_encoder.eval()
     frames_module, condition = _Frames(encoder), NoMaDCondition(encoder)
     if runtime == "torch":
-        from egonav.runtime import apply_torch_threads
+        from egonav.runtime import apply_torch_threads, torch_function
 
         apply_torch_threads()
         frames, conditioned = torch_function(frames_module), torch_function(condition)

@@ -311,8 +311,7 @@ def shared_context(encode: Callable[[np.ndarray, np.ndarray, np.ndarray], np.nda
 
 def torch_parts(model: NoMaD) -> NoMaDParts:
     """The parts of a torch NoMaD (eval mode, no gradient; the process's thread count applied)."""
-    from egonav.prediction.factored import torch_function
-    from egonav.runtime import apply_torch_threads
+    from egonav.runtime import apply_torch_threads, torch_function
 
     apply_torch_threads()
     model = model.eval()
