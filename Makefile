@@ -19,11 +19,12 @@ venv: $(STAMP)
 demo: $(STAMP)
 	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/egonav demo --out demo-output
 
+# Two test workers (pytest-xdist), one file each at a time so that a file's shared fixtures are built once.
 test: $(STAMP)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/python -m pytest -q
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile
 
 test-slow: $(STAMP)
-	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/python -m pytest -q -m slow
+	MUJOCO_GL=$${MUJOCO_GL:-egl} $(VENV)/bin/python -m pytest -q -n 2 --dist loadfile -m slow
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests benchmarks examples

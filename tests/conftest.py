@@ -11,6 +11,23 @@ CROSSING = [(2.0, 0.0), (2.0, 2.0)]
 
 
 @pytest.fixture(autouse=True, scope="session")
+def _one_thread_per_test_worker():
+    """Under pytest-xdist (``make test`` runs two workers on two cores), every worker and the processes it
+    starts run one inference thread each, so that the workers do not oversubscribe the cores."""
+    import os
+
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        import importlib.util
+
+        from egonav.runtime import set_threads
+
+        os.environ["EGONAV_THREADS"] = "1"
+        if importlib.util.find_spec("torch"):
+            import torch  # noqa: F401  (so that set_threads reaches it; training tests build torch models directly)
+        set_threads(1)
+
+
+@pytest.fixture(autouse=True, scope="session")
 def _export_cache(tmp_path_factory):
     """ONNX exports of the session's tests go to a folder of their own, not the user's cache."""
     import os

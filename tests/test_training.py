@@ -20,11 +20,22 @@ from egonav.prediction.training import (  # noqa: E402
 )
 
 
+FRAMES_PER_DRIVE = 40  # an epoch of a few seconds; the training loader reads as many frames as the poses name
+
+
 @pytest.fixture(scope="module")
 def dataset_dir(tmp_path_factory):
+    """Two exported simulator drives, each cut to its first FRAMES_PER_DRIVE frames."""
+    import pickle
+
     root = tmp_path_factory.mktemp("data")
     assert CliRunner().invoke(main, ["dataset", "export", "--scenes", "2", "--per-scene", "1", "--out",
                                      str(root)]).exit_code == 0
+    for poses_file in root.glob("*/traj_data.pkl"):
+        with open(poses_file, "rb") as f:
+            poses = pickle.load(f)
+        with open(poses_file, "wb") as f:
+            pickle.dump({key: value[:FRAMES_PER_DRIVE] for key, value in poses.items()}, f)
     return root
 
 
