@@ -19,7 +19,6 @@ from egonav.prediction.training import (  # noqa: E402
     seed_epoch_sampling,
 )
 
-
 FRAMES_PER_DRIVE = 40  # an epoch of a few seconds; the training loader reads as many frames as the poses name
 
 
