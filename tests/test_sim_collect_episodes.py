@@ -52,6 +52,12 @@ def test_dynamic_people_cross_the_route(apartment):
     assert len(episode.people) == 2
     for person in episode.people:
         assert np.linalg.norm(np.subtract(person.a, person.b)) > 0.5
+        assert free.is_free(np.array(person.start)) and 0.5 <= person.speed_mps <= 1.4
+    again = sample_episode("medium", 0, "apartment", 0, topomap, free, dynamic_people=2)
+    assert again.people == episode.people  # seeded: the same crowd for the same episode
+    static = sample_episode("medium", 0, "apartment", 0, topomap, free)
+    assert (static.start_node, static.goal_node, static.start_pose) == (episode.start_node, episode.goal_node,
+                                                                         episode.start_pose)
 
 
 def test_scene_order_depends_on_level_and_seed():

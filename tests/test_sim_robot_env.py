@@ -5,7 +5,8 @@ import pytest
 
 from egonav.observation import Command
 from egonav.sim.env import NavigationEnv
-from egonav.sim.episodes import Episode, Person
+from egonav.sim.crowd import Walker
+from egonav.sim.episodes import Episode
 from egonav.sim.robot import RobotConfig, integrate_unicycle
 from egonav.sim.scene import Box, Scene, Semantic
 
@@ -66,14 +67,32 @@ def test_bad_commands_and_starts_are_rejected():
         NavigationEnv(_room_with_wall_ahead(), inside, ROBOT)
 
 
-def test_a_person_walking_into_the_robot_is_a_collision_and_is_rendered():
-    person = Person((0.0, 2.0), (0.0, -2.0), 1.0, 0.0)  # walks down the y axis through the robot
-    env = NavigationEnv(_room_with_wall_ahead(), _episode((person,)), ROBOT)
+def _walker_down_the_y_axis(attentive):
+    return Walker((0.0, 2.0), (0.0, 2.0), (0.0, -2.0), 1.0, attentive=attentive)  # through the robot at (0, 0)
+
+
+def test_an_inattentive_walker_walks_into_the_stopped_robot():
+    env = NavigationEnv(_room_with_wall_ahead(), _episode((_walker_down_the_y_axis(False),)), ROBOT)
     env.reset()
-    infos = [env.step(Command(0.0, 0.0))[1] for _ in range(10)]
+    infos = [env.step(Command(0.0, 0.0))[1] for _ in range(15)]
+    assert any(i["collided"] for i in infos) and env.collisions[0].kind == "by-person"
+
+
+def test_an_attentive_walker_gives_way_to_the_stopped_robot():
+    env = NavigationEnv(_room_with_wall_ahead(), _episode((_walker_down_the_y_axis(True),)), ROBOT)
+    env.reset()
+    infos = [env.step(Command(0.0, 0.0))[1] for _ in range(40)]
+    assert not any(i["collided"] for i in infos)
+    assert env.crowd.positions[0, 1] < -0.5  # it walked around the robot, not into it
+
+
+def test_driving_into_a_person_is_the_robots_collision_and_the_person_is_rendered():
+    standing = Walker((1.0, 0.0), (1.0, 0.0), (1.0, 0.0), 1.0, attentive=False)
+    env = NavigationEnv(_room_with_wall_ahead(), _episode((standing,)), ROBOT)
+    seen = env.reset()
+    assert not np.array_equal(seen.rgb, NavigationEnv(_room_with_wall_ahead(), _episode(), ROBOT).reset().rgb)
+    infos = [env.step(Command(0.5, 0.0))[1] for _ in range(10)]
     assert any(i["collided"] for i in infos) and env.collisions[0].kind == "person"
-    assert person.position(1.0) == pytest.approx([0.0, 1.0])
-    assert person.position(5.0) == pytest.approx([0.0, -1.0])  # turned back at (0, -2)
 
 
 def test_camera_effects_change_the_frames_and_repeat_per_episode():

@@ -5,7 +5,8 @@ The causes, checked in this order (the first that applies):
 | cause | the episode |
 |---|---|
 | ``collision-static`` | touched a wall or furniture |
-| ``collision-person`` | touched a person |
+| ``collision-person`` | drove into a person |
+| ``collision-by-person`` | a person walked into the robot while it stood still |
 | ``localization-lost`` | ended with "recovery failed: localization lost" |
 | ``blocked`` | ended with every path blocked ("stuck") |
 | ``false-arrival`` | the agent stopped at what it took for the goal, farther than the success radius |
@@ -29,7 +30,7 @@ __all__ = ["CORRIDOR_M", "FAILURE_CAUSES", "STALL_PROGRESS_M", "STALL_S", "Failu
 CORRIDOR_M = 1.5  # farther than this from Γ is off the route (a room's width beside a corridor)
 STALL_S = 20.0
 STALL_PROGRESS_M = 0.5  # less progress than this along the geodesic in STALL_S is no progress
-FAILURE_CAUSES = ("collision-static", "collision-person", "localization-lost", "blocked", "false-arrival",
+FAILURE_CAUSES = ("collision-static", "collision-person", "collision-by-person", "localization-lost", "blocked", "false-arrival",
                   "wandered", "stalled", "step-limit")
 
 

@@ -9,6 +9,7 @@ import numpy as np
 
 from egonav.observation import Command, Observation, Odometry
 from egonav.sim.camera_effects import CameraEffects
+from egonav.sim.crowd import Crowd
 from egonav.sim.episodes import Episode
 from egonav.sim.freespace import FreeSpace, disk_hits_boxes
 from egonav.sim.odometry import OdometryNoise, OdometrySimulator
@@ -21,7 +22,9 @@ __all__ = ["Collision", "NavigationEnv"]
 
 @dataclass(frozen=True)
 class Collision:
-    """Where (world x, y in m) and when (s) the robot touched something, and what ('static' or 'person')."""
+    """Where (world x, y in m) and when (s) the robot touched something, and what: 'static' (a wall or
+    furniture), 'person' (the robot drove into a person) or 'by-person' (a person walked into the robot
+    while it stood still, |v| < 0.02 m/s)."""
 
     time_s: float
     xy: tuple[float, float]
@@ -33,7 +36,8 @@ class NavigationEnv:
 
     ``step`` applies a velocity command for one control period (1 / control_rate_hz), checking the
     disk footprint for collisions at every sub-step; on contact the robot stays at its last free
-    sub-step pose and the collision is recorded. People move along their paths as time passes.
+    sub-step pose and the collision is recorded. The episode's walkers (:mod:`egonav.sim.crowd`) move at
+    every sub-step, seeing the robot where it is.
     ``effects`` adds a real camera's exposure drift, noise, blur and depth errors to every frame;
     ``odometry`` gives every observation wheel odometry of the executed motion with those errors (None:
     the observations carry no odometry). ``labels``: the observations carry the simulator's per-pixel
@@ -56,12 +60,14 @@ class NavigationEnv:
         self._boxes = scene.footprints(0.02, self.robot.height_m)
         self._camera, self._mount = self.robot.camera(), self.robot.mount()
         self._goal_field = self.free.geodesic_from(np.asarray(episode.goal_xy))
+        self.crowd = Crowd(episode.people, self.free)
         self.reset()
 
     def reset(self) -> Observation:
         """Put the robot at the episode's start pose at time 0."""
         start = np.asarray(self.episode.start_pose, dtype=float)
-        if self._hits(start[None, :2], 0.0).any():
+        self.crowd.reset()
+        if self._hits(start[None, :2], self.crowd.positions[None]).any():
             raise ValueError(f"start pose {np.round(start, 3).tolist()} is inside an obstacle")
         self.pose = start
         self.time_s = 0.0
@@ -72,21 +78,18 @@ class NavigationEnv:
         self._odometry = OdometrySimulator(self.odometry, self.episode.seed) if self.odometry is not None else None
         return self._observe()
 
-    def _people_xy(self, time_s: float) -> np.ndarray:
-        return np.array([p.position(time_s) for p in self.episode.people]).reshape(-1, 2)
-
-    def _hits(self, xy: np.ndarray, time_s: float | np.ndarray) -> np.ndarray:
+    def _hits(self, xy: np.ndarray, people_xy: np.ndarray) -> np.ndarray:
+        """(K,) whether the robot disc at each of K positions touches a wall, furniture or a person (people
+        at (K, P, 2))."""
         static = disk_hits_boxes(xy, self.robot.radius_m, *self._boxes)
         if not self.episode.people:
             return static
-        times = np.broadcast_to(np.asarray(time_s, dtype=float), (len(xy),))
-        people = np.stack([self._people_xy(t) for t in times])  # (K, P, 2)
-        close = np.linalg.norm(people - xy[:, None, :], axis=-1) < self.robot.radius_m + PERSON_RADIUS_M
+        close = np.linalg.norm(people_xy - xy[:, None, :], axis=-1) < self.robot.radius_m + PERSON_RADIUS_M
         return static | close.any(axis=1)
 
     def _observe(self) -> Observation:
         if self.episode.people:
-            people = self._people_xy(self.time_s)
+            people = self.crowd.positions
             padded = np.full((self.renderer.num_people, 2), np.nan)
             padded[: len(people)] = people
             self.renderer.set_people(padded)
@@ -110,13 +113,18 @@ class NavigationEnv:
         times = np.arange(1, r.substeps + 1) * dt / r.substeps
         poses = integrate_unicycle(self.pose, v, w, times)
         self._yaw_rate = w
-        hit = self._hits(poses[:, :2], self.time_s + times)
+        people = np.stack([self.crowd.step(dt / r.substeps, xy, r.radius_m).copy() for xy in poses[:, :2]]) \
+            if self.episode.people else np.empty((len(poses), 0, 2))
+        hit = self._hits(poses[:, :2], people)
         collided = bool(hit.any())
         if collided:
             first = int(np.argmax(hit))
+            if disk_hits_boxes(poses[first:first + 1, :2], r.radius_m, *self._boxes)[0]:
+                kind = "static"
+            else:
+                kind = "person" if abs(v) >= 0.02 else "by-person"
             self.collisions.append(Collision(self.time_s + float(times[first]), tuple(map(float, poses[first, :2])),
-                                             "static" if disk_hits_boxes(poses[first:first + 1, :2], r.radius_m,
-                                                                         *self._boxes)[0] else "person"))
+                                             kind))
             poses = poses[:first]
         if len(poses):
             track = np.vstack([self.pose[None, :2], poses[:, :2]])

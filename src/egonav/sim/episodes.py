@@ -1,7 +1,8 @@
 """Benchmark episodes: start and goal on map nodes, by geodesic distance level, fully set by (level, seed).
 
 The seed picks the scene (among the evaluation scenes that have routes of that length), the start and
-goal nodes, a small perturbation of the start pose and, with dynamic obstacles, the people's paths.
+goal nodes, a small perturbation of the start pose and, with dynamic obstacles, the walkers who cross the
+route (:mod:`egonav.sim.crowd`).
 """
 
 from __future__ import annotations
@@ -11,10 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egonav.sim.crowd import Walker
 from egonav.sim.freespace import FreeSpace
 from egonav.topomap import TopoMap
 
-__all__ = ["EVAL_SCENES", "LEVELS", "PUBLISHED_SEEDS", "TUNING_SCENES", "Episode", "Person", "custom_episode",
+__all__ = ["EVAL_SCENES", "INATTENTIVE_FRACTION", "LEVELS", "PUBLISHED_SEEDS", "TUNING_SCENES", "Episode", "custom_episode",
            "sample_episode"]
 
 LEVELS: dict[str, tuple[float, float]] = {"short": (3.0, 10.0), "medium": (10.0, 20.0), "long": (20.0, math.inf)}
@@ -35,25 +37,10 @@ PUBLISHED_SEEDS: dict[str, tuple[int, ...]] = {level: tuple(range(30)) for level
 """The default episode seeds of every level (30 episodes each)."""
 
 _START_OFFSET_M = 0.05
+_CROSSING_HALF_M = 3.0
+INATTENTIVE_FRACTION = 0.2
+"""The share of the benchmark's walkers who do not see the robot (they walk into it if it is in their way)."""
 _START_HEADING_RAD = math.radians(5.0)
-
-
-@dataclass(frozen=True)
-class Person:
-    """A dynamic obstacle walking back and forth between a and b (m) at ``speed_mps``, starting at ``phase`` ∈ [0, 1)."""
-
-    a: tuple[float, float]
-    b: tuple[float, float]
-    speed_mps: float
-    phase: float
-
-    def position(self, time_s: float) -> np.ndarray:
-        a, b = np.asarray(self.a), np.asarray(self.b)
-        length = float(np.linalg.norm(b - a))
-        if length == 0:
-            return a
-        s = (self.phase * 2 * length + self.speed_mps * time_s) % (2 * length)
-        return a + (b - a) * (s if s <= length else 2 * length - s) / length
 
 
 @dataclass(frozen=True)
@@ -70,7 +57,7 @@ class Episode:
     goal_xy: tuple[float, float]
     geodesic_m: float
     map_path_m: float
-    people: tuple[Person, ...] = ()
+    people: tuple[Walker, ...] = ()
 
     @property
     def scene_name(self) -> str:
@@ -183,8 +170,11 @@ def _perturbed_start(pose: np.ndarray, free: FreeSpace, rng: np.random.Generator
     return (float(pose[0]), float(pose[1]), float(pose[2]))
 
 
-def _crossing_people(route: np.ndarray, free: FreeSpace, rng: np.random.Generator, count: int) -> tuple[Person, ...]:
-    """People crossing the route at random points of its middle 60 %, on 3 m segments across it."""
+def _crossing_people(route: np.ndarray, free: FreeSpace, rng: np.random.Generator, count: int,
+                     inattentive_fraction: float = INATTENTIVE_FRACTION) -> tuple[Walker, ...]:
+    """Walkers crossing the route at random points of its middle 60 %: goals up to 3 m to either side
+    (shortened until they lie in free space), a start somewhere between them, a preferred speed of
+    0.5–1.4 m/s, pauses of 0.5–2 s at the goals, and a fraction ``inattentive_fraction`` who ignore the robot."""
     people = []
     if count == 0 or len(route) < 4:
         return ()
@@ -195,14 +185,19 @@ def _crossing_people(route: np.ndarray, free: FreeSpace, rng: np.random.Generato
         k = min(max(k, 1), len(route) - 2)
         tangent = route[k + 1] - route[k - 1]
         normal = np.array([-tangent[1], tangent[0]]) / (np.linalg.norm(tangent) + 1e-9)
-        ends = [route[k] + normal * 1.5, route[k] - normal * 1.5]
-        # shorten each half until its end lies in free space
+        ends = [route[k] + normal * _CROSSING_HALF_M, route[k] - normal * _CROSSING_HALF_M]
         for i, sign in enumerate((1.0, -1.0)):
-            for frac in np.linspace(1.0, 0.2, 9):
-                end = route[k] + sign * normal * 1.5 * frac
+            for frac in np.linspace(1.0, 0.1, 10):
+                end = route[k] + sign * normal * _CROSSING_HALF_M * frac
                 if free.is_free(end):
                     ends[i] = end
                     break
-        people.append(Person(tuple(map(float, ends[0])), tuple(map(float, ends[1])),
-                             float(rng.uniform(0.3, 0.6)), float(rng.random())))
+        if not (free.is_free(ends[0]) and free.is_free(ends[1])):
+            continue
+        start = ends[0] + (ends[1] - ends[0]) * float(rng.random())
+        if not free.is_free(start):
+            start = ends[0]
+        people.append(Walker(tuple(map(float, start)), tuple(map(float, ends[0])), tuple(map(float, ends[1])),
+                             float(rng.uniform(0.5, 1.4)), float(rng.uniform(0.5, 2.0)),
+                             bool(rng.random() >= inattentive_fraction)))
     return tuple(people)
