@@ -171,3 +171,35 @@ def test_a_cached_world_keeps_one_descriptor_file_per_backend(tmp_path):
                           thumbnail.describe([v.rgb for v in again.topomap.views]))
     world.renderer.close()
     again.renderer.close()
+
+
+def _crowd_record(preset, people, success, seed, cause=None):
+    return {**_record(preset, "medium", success, 1.0 if success else 0.0, seed), "dynamic": people > 0,
+            "people": people, "collisions": int(cause is not None), "failure_cause": cause}
+
+
+def test_the_density_table_counts_sr_and_collisions_per_crowd(tmp_path):
+    from egonav.bench.report import people_of
+
+    records = [_crowd_record("egonav", 0, True, 0), _crowd_record("egonav", 2, True, 0),
+               _crowd_record("egonav", 2, False, 1, "collision-by-person"),
+               _crowd_record("egonav", 4, False, 0, "collision-static"), _crowd_record("egonav", 4, True, 1)]
+    text = write_reports(records, tmp_path)
+    assert "| preset | 0 people | 2 people | 4 people |" in text
+    row = next(line for line in text.splitlines() if line.startswith("| egonav |") and "people)" in line)
+    cells = [c.strip() for c in row.split("|")[2:-1]]
+    assert cells[1].startswith("50.0") and cells[1].endswith("1 collisions (1 with people)")
+    assert cells[2].endswith("1 collisions (0 with people)")
+    assert "dynamic (2 people)" in text  # Table VII keeps its two-person column
+    assert people_of({"dynamic": True}) == 2 and people_of({"dynamic": False}) == 0  # records before --people
+
+
+def test_bench_refuses_a_negative_crowd_and_two_different_ones(tmp_path):
+    from egonav.bench.runner import RunOptions
+
+    with pytest.raises(ValueError, match="people must be ≥ 0"):
+        RunOptions(people=-1)
+    assert RunOptions(people=4).dynamic and not RunOptions().dynamic
+    result = CliRunner().invoke(main, ["bench", "--presets", "egonav", "--levels", "medium", "--dynamic", "--people",
+                                       "4", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "--dynamic is --people 2" in result.output

@@ -55,6 +55,7 @@ def test_dynamic_people_cross_the_route(apartment):
         assert free.is_free(np.array(person.start)) and 0.5 <= person.speed_mps <= 1.4
     again = sample_episode("medium", 0, "apartment", 0, topomap, free, dynamic_people=2)
     assert again.people == episode.people  # seeded: the same crowd for the same episode
+    assert len(sample_episode("medium", 0, "apartment", 0, topomap, free, dynamic_people=8).people) == 8
     static = sample_episode("medium", 0, "apartment", 0, topomap, free)
     assert (static.start_node, static.goal_node, static.start_pose) == (episode.start_node, episode.goal_node,
                                                                          episode.start_pose)

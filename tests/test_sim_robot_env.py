@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from egonav.observation import Command
-from egonav.sim.env import NavigationEnv
 from egonav.sim.crowd import Walker
+from egonav.sim.env import NavigationEnv
 from egonav.sim.episodes import Episode
 from egonav.sim.robot import RobotConfig, integrate_unicycle
 from egonav.sim.scene import Box, Scene, Semantic

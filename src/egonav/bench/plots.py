@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from egonav.bench.report import row_name
+from egonav.bench.report import people_of, row_name
 from egonav.sim.freespace import FreeSpace
 from egonav.sim.layouts import generate_scene
 from egonav.sim.robot import RobotConfig
@@ -34,7 +34,7 @@ def save_episode_plots(records: list[dict], run_dir: Path, robot: RobotConfig | 
         scene, free, topomap = worlds[r["scene"]]
         outcome = "success" if r["success"] else r.get("failure_cause") or r["stop_reason"]
         oracle = f"_oracle-{r['oracle']}" if r.get("oracle") else ""
-        name = f"{r['preset']}{oracle}_{r['level']}_{r['seed']:03d}{'_dyn' if r['dynamic'] else ''}.png"
+        name = f"{r['preset']}{oracle}_{r['level']}_{r['seed']:03d}{f'_people{people_of(r)}' if r['dynamic'] else ''}.png"
         save_trajectory_plot(out / name, scene, free, topomap, np.array(r["route"], dtype=int),
                              np.array(r["trajectory"]), np.array(r["collision_xy"]).reshape(-1, 2),
                              topomap.poses[r["goal_node"], :2],

@@ -14,6 +14,7 @@ import numpy as np
 
 from egonav.bench.attribution import FAILURE_CAUSES
 from egonav.bench.metrics import summarise
+from egonav.sim.episodes import DYNAMIC_PEOPLE
 from egonav.trace import STAGES
 
 __all__ = ["failure_table", "localization_table", "row_name", "write_reports"]
@@ -104,6 +105,11 @@ def localization_table(records: list[dict]) -> tuple[list[str], list[list[str]]]
     return header, rows
 
 
+def people_of(record: dict) -> int:
+    """How many people walked in a record's episode (records before ``--people``: two when dynamic)."""
+    return int(record.get("people", DYNAMIC_PEOPLE if record["dynamic"] else 0))
+
+
 def write_reports(records: list[dict], out: Path) -> str:
     """Write every table that the records support into ``out`` (Markdown + CSV); return the Markdown."""
     out.mkdir(parents=True, exist_ok=True)
@@ -143,7 +149,7 @@ def write_reports(records: list[dict], out: Path) -> str:
         rows.append([p] + [f"{m:.2f}" if m is not None else "–" for m in means] + [f"{total:.2f}"])
     parts.append(_write(out, "table6_latency", "Table VI: mean per-cycle latency by stage", header, rows,
                         "Wall time per control cycle on this machine, rendering excluded."))
-    dynamic = [r for r in records if r["dynamic"]]
+    dynamic = [r for r in records if people_of(r) == DYNAMIC_PEOPLE]
     if dynamic:
         rows = []
         for p in sorted({r["preset"] for r in dynamic}):
@@ -151,7 +157,24 @@ def write_reports(records: list[dict], out: Path) -> str:
             rows.append([p, _cell(summarise(static_rows)),
                          _cell(summarise([r for r in dynamic if r["preset"] == p and r["level"] == "medium"]))])
         parts.append(_write(out, "table7_dynamic", "Table VII: static vs dynamic obstacles (10–20 m)",
-                            ["preset", "static", "dynamic"], rows, note))
+                            ["preset", "static", f"dynamic ({DYNAMIC_PEOPLE} people)"], rows, note))
+    medium = [r for r in records if r["level"] == "medium" and not r["lighting_shift"]]
+    densities = sorted({people_of(r) for r in medium})
+    if len([n for n in densities if n > 0]) >= 2:
+        rows = []
+        for p in sorted({r["preset"] for r in medium}, key=_order):
+            cells = []
+            for n in densities:
+                group = [r for r in medium if r["preset"] == p and people_of(r) == n]
+                person = sum(r.get("failure_cause") in ("collision-person", "collision-by-person") for r in group)
+                collided = sum(r["collisions"] > 0 for r in group)
+                cells.append(f"{_cell(summarise(group))}; {collided} collisions ({person} with people)" if group
+                             else "–")
+            rows.append([p] + cells)
+        parts.append(_write(out, "table7_density", "SR and collisions against crowd density (10–20 m)",
+                            ["preset"] + [f"{n} people" for n in densities], rows,
+                            note + " Collisions: episodes that ended in one (with a person: the robot drove into "
+                            "one or one walked into the stopped robot)."))
     header, rows = failure_table(records)
     if rows:
         parts.append(_write(out, "failures", "How the episodes failed (egonav.bench.attribution)", header, rows,

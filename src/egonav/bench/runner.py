@@ -25,6 +25,7 @@ from egonav.agent import EgoNavAgent
 from egonav.bench.attribution import attribute_failure
 from egonav.bench.metrics import is_success, spl
 from egonav.bench.oracles import ORACLES, LocalizationOracle, Truth, WaypointOracle
+from egonav.bench.report import people_of
 from egonav.bench.world import MAP_SOURCES, World, load_world
 from egonav.config import AgentConfig, ResolvedConfig, config_digest, resolve_config
 from egonav.observation import Observation
@@ -42,7 +43,6 @@ from egonav.vpr.base import DescriptorBackend
 __all__ = ["EpisodeRun", "EpisodeSpec", "RunOptions", "episode_key", "episode_specs", "read_results", "run_benchmark", "run_episode",
            "simulate"]
 
-DYNAMIC_PEOPLE = 2
 SCENE_SETS = {"eval": EVAL_SCENES, "tuning": TUNING_SCENES}
 """Where episodes are drawn: the published evaluation scenes, or the held-out scenes to tune parameters on."""
 RECOVERING = (Phase.BACKTRACKING, Phase.RELOCALIZING)
@@ -70,7 +70,7 @@ class RunOptions:
     predictor: str = "default"
     vpr: str = "default"
     success_radius_m: float = 1.0
-    dynamic: bool = False
+    people: int = 0
     lighting_shift: bool = False
     camera_effects: bool = False
     step_limit_factor: float = 3.0
@@ -82,7 +82,14 @@ class RunOptions:
     scenes: str = "eval"
     map_source: str = "collected"
 
+    @property
+    def dynamic(self) -> bool:
+        """Whether people walk in the episodes."""
+        return self.people > 0
+
     def __post_init__(self) -> None:
+        if self.people < 0:
+            raise ValueError(f"the number of people must be ≥ 0, got {self.people}")
         if self.map_source not in MAP_SOURCES:
             raise ValueError(f"unknown map source {self.map_source!r}; allowed: {', '.join(MAP_SOURCES)}")
         if self.scenes not in SCENE_SETS:
@@ -123,17 +130,19 @@ def episode_specs(presets: list[str | None], levels: list[str], episodes: int, s
 def _option_fields(options: RunOptions) -> dict:
     """What of the run options every record carries (and its resume key reads)."""
     return {"oracle": options.oracle, "predictor": options.predictor, "vpr": options.vpr, "dynamic": options.dynamic,
-            "lighting_shift": options.lighting_shift, "camera_effects": options.camera_effects,
+            "people": options.people, "lighting_shift": options.lighting_shift, "camera_effects": options.camera_effects,
             "odometry_noise": options.odometry_noise, "scenes": options.scenes, "map_source": options.map_source}
 
 
 def episode_key(record: dict) -> tuple:
     """What makes two records the same episode (``config_hash`` is None in records written before it was kept;
-    records written before the simulator had odometry ran without it, and before ``--vpr`` with the default)."""
+    records written before the simulator had odometry ran without it, before ``--vpr`` with the default, and before
+    ``--people`` with two people when dynamic)."""
     return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"],
             record.get("vpr", "default"), record["level"],
             record["seed"], record["dynamic"], record["lighting_shift"], record.get("camera_effects", False),
-            record.get("odometry_noise"), record.get("scenes", "eval"), record.get("map_source", "collected"))
+            record.get("odometry_noise"), record.get("scenes", "eval"), record.get("map_source", "collected"),
+            people_of(record))
 
 
 _WORLDS: dict[tuple, World] = {}
@@ -155,11 +164,11 @@ def process_agent(config: AgentConfig, robot: RobotConfig, oracle: str | None = 
 
 
 def _world(family: str, seed: int, options: RunOptions, backend: DescriptorBackend) -> World:
-    key = (family, seed, options.dynamic, options.robot, options.cache_dir, options.map_source)
+    key = (family, seed, options.people, options.robot, options.cache_dir, options.map_source)
     if key not in _WORLDS:
         cache = Path(options.cache_dir) if options.cache_dir else None
         _WORLDS[key] = load_world(family, seed, options.robot, backend, cache,
-                                  num_people=DYNAMIC_PEOPLE if options.dynamic else 0, map_source=options.map_source)
+                                  num_people=options.people, map_source=options.map_source)
     _WORLDS[key].use_descriptors(backend)  # configurations with other backends share the world
     return _WORLDS[key]
 
@@ -169,7 +178,7 @@ def find_episode(level: str, seed: int, options: RunOptions, backend: Descriptor
     for family, scene_seed in scene_order(level, seed, SCENE_SETS[options.scenes]):
         world = _world(family, scene_seed, options, backend)
         episode = sample_episode(level, seed, family, scene_seed, world.topomap, world.free,
-                                 dynamic_people=DYNAMIC_PEOPLE if options.dynamic else 0)
+                                 dynamic_people=options.people)
         if episode is not None:
             return episode, world
     raise ValueError(f"no {options.scenes} scene has a {level} route for seed {seed}")

@@ -34,7 +34,9 @@ _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a des
               help="Inference threads per worker (torch and onnxruntime); workers × threads should not exceed the cores.")
 @path_option("--out", "out_dir", required=True, file_okay=False)
 @click.option("--resume", is_flag=True, help="Skip the episodes already in OUT/results.jsonl.")
-@click.option("--dynamic", is_flag=True, help="Two people cross the route.")
+@click.option("--dynamic", is_flag=True, help="Two people cross the route (the same as --people 2).")
+@click.option("--people", type=click.IntRange(min=0), default=None,
+              help="People crossing the route in every episode (0, 2, 4, 8, …; social-force walkers).")
 @click.option("--lighting-shift", is_flag=True, help="Navigate under the shifted lighting (maps keep the default).")
 @click.option("--camera-effects", is_flag=True,
               help="Add a real RGB-D camera's exposure drift, noise, motion blur, depth noise and edge holes.")
@@ -54,19 +56,23 @@ _VPR_HELP = ("default (the configuration's) | NAME | NAME:CHECKPOINT, NAME a des
                    "recorded per episode.")
 @viewer_options
 def bench(presets: str | None, config_file: Path | None, levels: str, episodes: int, seeds: str | None, workers: int,
-          threads: int, out_dir: Path, resume: bool, dynamic: bool, lighting_shift: bool, camera_effects: bool,
+          threads: int, out_dir: Path, resume: bool, dynamic: bool, people: int | None, lighting_shift: bool, camera_effects: bool,
           odometry_noise: str, scenes: str, predictor: str, vpr: str, map_source: str, success_radius: float,
           oracle: str | None, viewer: str | None, save_rrd: Path | None) -> None:
     """Run configurations on simulator episodes; one JSON line per episode in OUT/results.jsonl, then the tables."""
     from egonav.bench.report import write_reports
     from egonav.bench.runner import RunOptions, episode_specs, read_results, run_benchmark
+    from egonav.sim.episodes import DYNAMIC_PEOPLE
 
     if presets is not None and not csv_list(presets):
         raise click.BadParameter("expected comma-separated preset names, got none", param_hint="--presets")
     chosen = csv_list(presets) if presets is not None else [None] if config_file else list(DEFAULT_PRESETS)
     specs = episode_specs(chosen, csv_list(levels), episodes,
                           [_integer(s, "--seeds") for s in csv_list(seeds)] or None, config_file)
-    options = RunOptions(predictor=predictor, vpr=vpr, success_radius_m=success_radius, dynamic=dynamic,
+    if dynamic and people not in (None, DYNAMIC_PEOPLE):
+        raise click.UsageError(f"--dynamic is --people {DYNAMIC_PEOPLE}; got --people {people} as well")
+    crowd = DYNAMIC_PEOPLE if dynamic else people or 0
+    options = RunOptions(predictor=predictor, vpr=vpr, success_radius_m=success_radius, people=crowd,
                          lighting_shift=lighting_shift, camera_effects=camera_effects, cache_dir=str(out_dir / "cache"),
                          oracle=oracle, odometry_noise=_odometry_noise(odometry_noise), scenes=scenes,
                          map_source=map_source)

@@ -16,7 +16,7 @@ from egonav.sim.crowd import Walker
 from egonav.sim.freespace import FreeSpace
 from egonav.topomap import TopoMap
 
-__all__ = ["EVAL_SCENES", "INATTENTIVE_FRACTION", "LEVELS", "PUBLISHED_SEEDS", "TUNING_SCENES", "Episode", "custom_episode",
+__all__ = ["DYNAMIC_PEOPLE", "EVAL_SCENES", "INATTENTIVE_FRACTION", "LEVELS", "PUBLISHED_SEEDS", "TUNING_SCENES", "Episode", "custom_episode",
            "sample_episode"]
 
 LEVELS: dict[str, tuple[float, float]] = {"short": (3.0, 10.0), "medium": (10.0, 20.0), "long": (20.0, math.inf)}
@@ -38,6 +38,8 @@ PUBLISHED_SEEDS: dict[str, tuple[int, ...]] = {level: tuple(range(30)) for level
 
 _START_OFFSET_M = 0.05
 _CROSSING_HALF_M = 3.0
+DYNAMIC_PEOPLE = 2
+"""The crowd of the benchmark's ``--dynamic`` episodes (Table VII)."""
 INATTENTIVE_FRACTION = 0.2
 """The share of the benchmark's walkers who do not see the robot (they walk into it if it is in their way)."""
 _START_HEADING_RAD = math.radians(5.0)
