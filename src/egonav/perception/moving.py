@@ -181,7 +181,7 @@ class MovingObstacleTracker:
             self._predict(time_s - self._time_s)
         self._time_s = time_s
         matched = self._associate(centroids)
-        r = np.eye(2) * p.centroid_sigma_m ** 2
+        r = self._measurement_covariance
         for track_index, cluster_index in matched.items():
             track = self._tracks[track_index]
             innovation = centroids[cluster_index] - _H @ track.state
@@ -200,6 +200,11 @@ class MovingObstacleTracker:
             self._next_id += 1
         return tuple(self._public(t) for t in self._tracks)
 
+    @property
+    def _measurement_covariance(self) -> np.ndarray:
+        """(2, 2) covariance of a measured centroid (m²)."""
+        return np.eye(2) * self.params.centroid_sigma_m ** 2
+
     def _predict(self, dt_s: float) -> None:
         f, q = constant_velocity_model(dt_s, self.params.accel_sigma_mps2)
         for track in self._tracks:
@@ -211,7 +216,7 @@ class MovingObstacleTracker:
         if not self._tracks or len(centroids) == 0:
             return {}
         p = self.params
-        r = np.eye(2) * p.centroid_sigma_m ** 2
+        r = self._measurement_covariance
         cost = np.empty((len(self._tracks), len(centroids)))
         euclidean = np.empty_like(cost)
         for i, track in enumerate(self._tracks):

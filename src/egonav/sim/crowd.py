@@ -129,9 +129,7 @@ class Crowd:
         desired = self._give_way(desired, robot, robot_radius_m, direction, attentive)
         force = (desired - self.velocities) / p.relaxation_s
         force += self._repulsion(heading, robot, robot_radius_m, attentive)
-        clearance = self.free.clearance_m[cells[:, 0], cells[:, 1]]
-        force += (p.wall_potential_m2ps2 / p.wall_range_m) * np.exp(-(clearance - p.person_radius_m) / p.wall_range_m
-                                                                     )[:, None] * self._away_from_walls[cells[:, 0], cells[:, 1]]
+        force += self._wall_repulsion(cells)
         velocities = self.velocities + force * dt_s
         top = p.max_speed_factor * speed
         norm = np.linalg.norm(velocities, axis=1)
@@ -198,6 +196,13 @@ class Crowd:
         np.fill_diagonal(strength[:, :-1], 0.0)
         strength[:, -1] *= attentive
         return np.einsum("ij,ijk->ik", strength, unit)
+
+    def _wall_repulsion(self, cells: np.ndarray) -> np.ndarray:
+        """(P, 2) push away from the nearest wall or furniture for walkers in grid ``cells`` (P, 2)."""
+        p = self.params
+        clearance = self.free.clearance_m[cells[:, 0], cells[:, 1]]
+        strength = (p.wall_potential_m2ps2 / p.wall_range_m) * np.exp(-(clearance - p.person_radius_m) / p.wall_range_m)
+        return strength[:, None] * self._away_from_walls[cells[:, 0], cells[:, 1]]
 
     def _fits(self, positions: np.ndarray) -> np.ndarray:
         """Whether a walker's disc at each position stays clear of walls and furniture."""
