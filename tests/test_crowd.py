@@ -13,15 +13,24 @@ ROBOT_RADIUS = 0.2
 CONTACT = ROBOT_RADIUS + CrowdParams().person_radius_m
 
 
-@pytest.fixture(scope="module")
-def room():
+def _free_space(door_width_m: float | None = None) -> FreeSpace:
+    """The 8 m × 4 m room; with ``door_width_m`` a wall across it at x = 4 m with a door of that width at y = 2 m."""
     res = 0.05
     grid = GridSpec.covering(0.0, 8.0, 0.0, 4.0, res)
     occupied = np.zeros(grid.shape, dtype=bool)
     occupied[0, :] = occupied[-1, :] = occupied[:, 0] = occupied[:, -1] = True
+    if door_width_m is not None:
+        centres = grid.centre_of(np.argwhere(np.ones(grid.shape, dtype=bool))).reshape(*grid.shape, 2)
+        wall = (np.abs(centres[..., 0] - 4.0) < 0.05) & (np.abs(centres[..., 1] - 2.0) > door_width_m / 2)
+        occupied |= wall
     clearance = distance_transform_edt(~occupied, sampling=res) - res / 2
     clearance[occupied] = 0.0
     return FreeSpace(grid, occupied, clearance, clearance > ROBOT_RADIUS, ROBOT_RADIUS)
+
+
+@pytest.fixture(scope="module")
+def room():
+    return _free_space()
 
 
 def _walk(crowd, seconds, robot=(100.0, 100.0)):
@@ -74,6 +83,30 @@ def test_walkers_stay_clear_of_the_walls(room):
     track = _walk(crowd, 10.0)[:, 0]
     cells = room.grid.cell_of(track)
     assert room.clearance_m[cells[:, 0], cells[:, 1]].min() > CrowdParams().person_radius_m
+
+
+def test_a_walker_walks_through_a_door_to_the_next_room():
+    # the layouts' 0.95 m doors: the walls' push at the jambs must not hold a walker back
+    crowd = Crowd((Walker((1.0, 1.5), (1.0, 1.5), (7.0, 2.5), 0.8),), _free_space(door_width_m=0.95))
+    track = _walk(crowd, 14.0)[:, 0]
+    assert (np.linalg.norm(track - [7.0, 2.5], axis=1) < CrowdParams().goal_reached_m).any()
+
+
+def test_a_walker_reaches_a_goal_near_a_wall(room):
+    # 0.35 m from the wall at y = 0 (its face at 0.05 m): nearer than the walls' push lets anyone stand idle
+    crowd = Crowd((Walker((4.0, 2.0), (4.0, 2.0), (4.0, 0.4), 0.6),), room)
+    track = _walk(crowd, 6.0)[:, 0]
+    assert (np.linalg.norm(track - [4.0, 0.4], axis=1) < CrowdParams().goal_reached_m).any()
+
+
+def test_a_walker_whose_way_stays_blocked_turns_back(room):
+    # an attentive walker meets a robot standing in the middle of a 1 m gap it will not squeeze through
+    blocked = _free_space(door_width_m=1.0)
+    crowd = Crowd((Walker((2.0, 2.0), (1.0, 2.0), (7.0, 2.0), 1.0),), blocked)
+    track = _walk(crowd, 10.0, robot=(4.0, 2.0))[:, 0]
+    assert track[:, 0].max() < 4.0  # never past the robot
+    assert (np.linalg.norm(track - [1.0, 2.0], axis=1) < CrowdParams().goal_reached_m).any()  # walked back to a
+    assert np.linalg.norm(track - [4.0, 2.0], axis=1).min() > CONTACT
 
 
 def test_the_same_walkers_walk_the_same_way_after_a_reset(room):

@@ -33,6 +33,7 @@ from egonav.observation import Command, Observation, Odometry
 from egonav.perception import make_segmenter
 from egonav.perception.base import Segmenter
 from egonav.perception.birdseye import birdseye_grid
+from egonav.planner.avoidance import People, PeopleAwareness
 from egonav.planner.direct import pd_command
 from egonav.planner.falco import FalcoPlanner, obstacle_cloud
 from egonav.planner.follower import PathFollower
@@ -77,6 +78,8 @@ class EgoNavAgent:
         self.segmenter = segmenter or make_segmenter(config.perception, camera, mount)
         self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
         self.follower = PathFollower(config.planner, control_period_s)
+        self.awareness = PeopleAwareness(config.avoidance, config.planner.robot_radius_m,
+                                         control_period_s=control_period_s) if config.avoidance.enabled else None
         self.tracker_factory = tracker_factory or functools.partial(TRACKERS.make, config.localization.tracker)
         if tracker_factory is None and getattr(TRACKERS.factory(config.localization.tracker), "needs_distances", False) \
                 and not hasattr(self.predictor, "distances"):
@@ -84,6 +87,7 @@ class EgoNavAgent:
                              f"(gnm, gnm-sim, vint, nomad); {self.predictor.name} has none")
         self.guard = SensorGuard(config.safety, camera, mount, config.planner.horizon_r0_m)
         self._stuck_cycles = round(config.planner.stuck_timeout_s / control_period_s)
+        self._wait_limit_cycles = round(config.avoidance.wait_timeout_s / control_period_s)
         self._arrival_limit_cycles = round(config.localization.arrival_timeout_s / control_period_s)
         self.topomap: TopoMap | None = None
         self._reset_error: str | None = "call reset(map, goal_node) before step()"
@@ -130,11 +134,14 @@ class EgoNavAgent:
         self.planner.reset()
         self.follower.reset()
         self.guard.reset()
+        if self.awareness is not None:
+            self.awareness.reset()
         self._last_command, self._last_track, self._turned_rad = Command.stop(), None, 0.0
         self._last_odometry: Odometry | None = None
         self._dead_reckoned = Pose2D.identity()  # odometry (or the commands) integrated since the reset
         self._map_yaw_offset: float | None = None  # map heading − dead-reckoned heading, where a tracker estimates it
         self._blocked_cycles = 0
+        self._waiting_cycles = 0
         self._arrival_cycles = 0
         self._pushed: Observation | None = None  # the observation last given to the predictor
         self._current: Observation | None = None
@@ -196,10 +203,13 @@ class EgoNavAgent:
         if track.reached_goal and (self.tracker.estimates_pose or not self._goal_still_ahead(obs, track)):
             return self._finish(obs, Command.stop(), ms, "goal reached", track)
         command, trace_parts = self._navigate(obs, track, ms)
-        plan = trace_parts.get("plan")
-        self._blocked_cycles = self._blocked_cycles + 1 if plan is not None and plan.status == "blocked" else 0
+        status = trace_parts["plan"].status if trace_parts.get("plan") is not None else None
+        self._blocked_cycles = self._blocked_cycles + 1 if status == "blocked" else 0
+        self._waiting_cycles = self._waiting_cycles + 1 if status == "wait" else 0
         if self._blocked_cycles > self._stuck_cycles:
             return self._finish(obs, Command.stop(), ms, "stuck: every path blocked", track)
+        if self._waiting_cycles > self._wait_limit_cycles:
+            return self._finish(obs, Command.stop(), ms, "stuck: waited for a person too long", track)
         self.recovery.record(command)
         self._last_command = command
         return command, StepTrace(obs.time_s, Phase.TRACKING, command, track, stage_ms=ms, **trace_parts)
@@ -312,6 +322,16 @@ class EgoNavAgent:
         self.planner.reset()
         return probe.status == "path"
 
+    def _backing_away(self, plan, people: People) -> Command | None:
+        """Reverse when no path is free and a person closes in, as far as the way back is known (None: follow
+        the plan, which yields where a path is free)."""
+        if plan.status == "path" or not self.awareness.closing_in(people):
+            return None
+        speed = self.config.avoidance.back_away_speed_mps
+        if self.awareness.back_away_room_m(self._dead_reckoned) < speed * self.dt:
+            return None
+        return self.follower.back(speed)
+
     def _finish(self, obs, command, ms, reason, track) -> tuple[Command, StepTrace]:
         return command, StepTrace(obs.time_s, self.recovery.phase, command, track, stage_ms=ms, done=True,
                                   stop_reason=reason)
@@ -352,8 +372,15 @@ class EgoNavAgent:
             else:
                 params, g_c, g_d = default_params(c.planner), 0.0, 0.0
             cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, c.planner)
-            plan = self.planner.plan(cloud, waypoint, params)
-            command = self.follower.command(plan, waypoint)
-            parts.update(params=plan.params, g_c=g_c, g_delta=g_d, plan=plan)
+            people = self.awareness.observe(grid, obs.time_s, self._dead_reckoned) if self.awareness else None
+            plan = self.planner.plan(cloud, waypoint, params, people, c.avoidance)
+            if people is not None and plan.status == "blocked" and self.awareness.in_the_way(
+                    people, self.camera.hfov_rad / 2):
+                plan = dataclasses.replace(plan, status="wait", reason="a person is in the way: wait")
+            command = self._backing_away(plan, people) if people is not None else None
+            command = command or self.follower.command(plan, waypoint)
+            if self.awareness is not None:
+                self.awareness.drove(self._dead_reckoned, command.v_mps)
+            parts.update(params=plan.params, g_c=g_c, g_delta=g_d, plan=plan, people=people)
         ms["planning"] = 1e3 * (time.perf_counter() - t)
         return command, parts

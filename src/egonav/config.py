@@ -21,6 +21,7 @@ from egonav.localization import LocalizationConfig
 from egonav.params import ConfigError, StageConfig, config_from_mapping, config_to_mapping, describe_field
 from egonav.perception import PerceptionConfig
 from egonav.planner import ModulationConfig, PlannerConfig
+from egonav.planner.avoidance import AvoidanceConfig
 from egonav.prediction import PredictionConfig
 from egonav.refinement import RefinementConfig
 from egonav.safety import SafetyConfig
@@ -55,6 +56,7 @@ class AgentConfig(StageConfig):
     refinement: RefinementConfig = dataclasses.field(default_factory=RefinementConfig)
     planner: PlannerConfig = dataclasses.field(default_factory=PlannerConfig)
     modulation: ModulationConfig = dataclasses.field(default_factory=ModulationConfig)
+    avoidance: AvoidanceConfig = dataclasses.field(default_factory=AvoidanceConfig)
     safety: SafetyConfig = dataclasses.field(default_factory=SafetyConfig)
 
     def __post_init__(self) -> None:
@@ -73,6 +75,12 @@ class AgentConfig(StageConfig):
             raise ConfigError(
                 "modulation.enabled",
                 "modulation needs refinement.enabled (for d(w*) and δ) and planner.kind 'falco'; allowed: false here",
+            )
+        if self.avoidance.enabled and not (self.refinement.enabled and p.kind == "falco"):
+            raise ConfigError(
+                "avoidance.enabled",
+                "avoidance needs refinement.enabled (its bird's-eye grid shows the people) and planner.kind 'falco'; "
+                "allowed: false here",
             )
         if self.localization.recovery and not self.localization.filtering:
             raise ConfigError("localization.recovery", "recovery needs localization.filtering (jump detection); allowed: false here")
@@ -110,10 +118,11 @@ PRESETS: dict[str, dict[str, Any]] = {
     "egonav-no-safe": {"refinement.use_safe": False},
     "egonav-no-coher": {"refinement.use_coher": False},
     "egonav-no-prior": {"refinement.use_prior": False},
-    # ours: odometry in the tracker, closed-loop recovery, and the shipped learned descriptor, which beat HOG
-    # in this preset on the published seeds (docs/benchmark.md: 86.7 % against 81.1 %)
+    # ours: odometry in the tracker, closed-loop recovery, the shipped learned descriptor, which beat HOG
+    # in this preset on the published seeds (docs/benchmark.md: 86.7 % against 81.1 %), and velocity-aware
+    # avoidance of people
     "egonav+": {"localization.tracker": "odometry", "localization.recovery_mode": "closed-loop",
-                "vpr.backend": "vpr-sim"},
+                "vpr.backend": "vpr-sim", "avoidance.enabled": True},
 }
 """Each preset as overrides of the default (full ``egonav``) configuration; see DESIGN.md section 5."""
 

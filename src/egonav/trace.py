@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from egonav.observation import Command
     from egonav.perception.base import Segmentation
     from egonav.perception.birdseye import BirdsEyeGrid
+    from egonav.planner.avoidance import People
     from egonav.planner.falco import PlannerParams, PlanResult
     from egonav.prediction.base import WaypointPrediction
     from egonav.refinement import RefinementResult
@@ -38,6 +39,7 @@ class Phase(Enum):
 class StepTrace:
     """Everything one cycle computed. ``stage_ms`` holds the wall time (ms) of each stage that ran;
     ``segmentation`` and ``grid`` are the perception results the refinement used (None when it did not run);
+    ``people``: the tracked people the planner avoided (base frame; None without ``avoidance.enabled``);
     ``hold_reason`` says why the agent holds still (phase HOLDING) for its sensors."""
 
     time_s: float
@@ -53,6 +55,7 @@ class StepTrace:
     g_c: float = 0.0
     g_delta: float = 0.0
     plan: PlanResult | None = None
+    people: People | None = None
     stage_ms: dict[str, float] = field(default_factory=dict)
     done: bool = False
     stop_reason: str | None = None

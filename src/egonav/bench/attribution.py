@@ -5,10 +5,10 @@ The causes, checked in this order (the first that applies):
 | cause | the episode |
 |---|---|
 | ``collision-static`` | touched a wall or furniture |
-| ``collision-person`` | drove into a person |
-| ``collision-by-person`` | a person walked into the robot while it stood still |
+| ``collision-person`` | drove into a person (moving toward them) |
+| ``collision-by-person`` | a person walked into the robot while it stood still or moved away |
 | ``localization-lost`` | ended with "recovery failed: localization lost" |
-| ``blocked`` | ended with every path blocked ("stuck") |
+| ``blocked`` | ended "stuck": every path blocked, or waiting for a person longer than ``avoidance.wait_timeout_s`` |
 | ``false-arrival`` | the agent stopped at what it took for the goal, farther than the success radius |
 | ``wandered`` | reached the step limit after leaving the route's corridor (``CORRIDOR_M`` from Γ) |
 | ``stalled`` | reached the step limit without progress along the geodesic for the last ``STALL_S`` |

@@ -12,7 +12,9 @@ Each cycle, for the trajectory scale S, tolerance N, horizon R and the refined w
    the bearing of w* (the path's true tangent; the reference doubles the end bearing);
 4. groups score the sum of their free paths' likelihoods; the group chosen last cycle gets a
    ``hysteresis`` bonus; the best (rotation, group) wins (first maximum, as the reference);
-5. nothing free: retract (S −= scale_step with R shrunk in proportion, then R −= horizon_step) and try
+5. with people tracked (``avoidance.enabled``, :mod:`egonav.planner.avoidance`), a path is also blocked where a
+   person's predicted position covers it when the robot gets there;
+6. nothing free: retract (S −= scale_step with R shrunk in proportion, then R −= horizon_step) and try
    again; still nothing: status "blocked", no path, and the side (``escape_sign``) whose nearest obstacle
    is farther.
 
@@ -30,6 +32,7 @@ import numpy as np
 
 from egonav.geometry import CameraMount, PinholeCamera, point_components, ray_components
 from egonav.planner import PlannerConfig
+from egonav.planner.avoidance import AvoidanceConfig, People, paths_crossed
 from egonav.planner.library import (
     NUM_GROUPS,
     SAMPLE_DR,
@@ -55,7 +58,8 @@ class PlannerParams:
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
-    """status: 'path', 'turn', 'arrived', 'blocked' or 'invalid'. path: (K, 2) base-frame polyline from the
+    """status: 'path', 'turn', 'arrived', 'blocked', 'invalid', or 'wait' (set by the agent: blocked with a
+    person in the way). path: (K, 2) base-frame polyline from the
     origin (empty unless status is 'path'); params: the S, N, R, V actually used (after retraction);
     levels: retraction levels tried; rotation_deg, group: the choice; free: (paths,) of the last level;
     lookup: that level's lookup (for figures); group_scores: (rotations, 7)."""
@@ -147,8 +151,10 @@ class FalcoPlanner:
         c = self.config
         return path_lookup(scale, self.clearance_m(scale), c.cell_m, self.hfov_deg, c.fov_margin_deg, c.blind_range_m)
 
-    def plan(self, points: np.ndarray, waypoint: np.ndarray, params: PlannerParams) -> PlanResult:
-        """Plan toward ``waypoint`` (x, y[, θ]) through obstacle ``points`` (M, 2 or 3), base frame.
+    def plan(self, points: np.ndarray, waypoint: np.ndarray, params: PlannerParams, people: People | None = None,
+             avoidance: AvoidanceConfig | None = None) -> PlanResult:
+        """Plan toward ``waypoint`` (x, y[, θ]) through obstacle ``points`` (M, 2 or 3), base frame; with
+        ``people`` (and the ``avoidance`` settings) also clear of where they will be (module docstring, step 5).
 
         Raises:
             ValueError: ``points`` is not a finite (M, 2) or (M, 3) array (an unreadable cloud is no
@@ -181,7 +187,8 @@ class FalcoPlanner:
         level = 0
         while True:
             level += 1
-            result = self._plan_level(pts[dist < horizon], wp, rho, bearing, scale, horizon, params, level)
+            result = self._plan_level(pts[dist < horizon], wp, rho, bearing, scale, horizon, params, level, people,
+                                      avoidance)
             if result is not None:
                 return result
             if scale >= c.retract_min_scale + c.scale_step - 1e-9:
@@ -196,7 +203,8 @@ class FalcoPlanner:
                                   escape_sign=_escape_sign(pts, dist))
 
     def _plan_level(self, pts: np.ndarray, wp: np.ndarray, rho: float, bearing: float, scale: float, horizon: float,
-                    params: PlannerParams, level: int) -> PlanResult | None:
+                    params: PlannerParams, level: int, people: People | None,
+                    avoidance: AvoidanceConfig | None) -> PlanResult | None:
         c = self.config
         lookup = self.lookup(scale)
         grid = lookup.grid
@@ -206,6 +214,8 @@ class FalcoPlanner:
         cells, counts = np.unique(i[inside] * grid.cols + j[inside], return_counts=True)
         blocked = lookup.path_cells[:, cells] @ counts.astype(np.float32) if len(cells) else np.zeros(len(lookup.group))
         free = (np.asarray(blocked).ravel() < params.tolerance) & lookup.in_view
+        if people is not None and avoidance is not None and len(people):
+            free &= ~paths_crossed(lookup.samples, people, params.speed_mps, self.clearance_m(scale), avoidance)
         k = min(int(np.searchsorted(lookup.ranges, min(rho, lookup.ranges[-1]))), len(lookup.ranges) - 1)
         candidates = np.flatnonzero(free)  # the likelihood of a blocked path is 0: only the free ones are scored
         d2 = ((lookup.samples[candidates, k] - wp) ** 2).sum(axis=1)

@@ -4,8 +4,9 @@ The look-ahead point is the first path point at least ``lookahead_m`` away (the 
 ω = gain × heading error, clipped to the yaw-rate limit; the target speed is V × max(0, cos err)²
 (turning before driving, smoothly; the reference only accelerates within 5.7°), reduced linearly over
 the last ``slow_down_m`` of the path, and reached at most ``max_accel`` per second. Status 'turn' turns
-in place toward the waypoint; 'arrived', 'blocked', 'invalid' or an empty path stop (v decays within the
-acceleration limit, ω = 0).
+in place toward the waypoint; 'wait' (a person in the way), 'arrived', 'invalid' or an empty path stop (v
+decays within the acceleration limit, ω = 0); 'blocked' turns in place toward the more open side.
+:meth:`PathFollower.back` reverses straight (backing away from a person).
 """
 
 from __future__ import annotations
@@ -34,6 +35,10 @@ class PathFollower:
         step = self.config.max_accel_mps2 * self.dt
         self.v = float(np.clip(target, self.v - step, self.v + step))
         return self.v
+
+    def back(self, speed_mps: float) -> Command:
+        """Reverse straight at ``speed_mps`` (reached within the acceleration limit)."""
+        return Command(self._ramp(-abs(speed_mps)), 0.0)
 
     def command(self, plan: PlanResult, waypoint: np.ndarray) -> Command:
         c = self.config

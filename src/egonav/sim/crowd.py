@@ -10,7 +10,8 @@ Phys. Rev. E 51 (1995), in its circular form:
 * other walkers: (V⁰ / σ) exp(−(d − r_ab) / σ) n_ab · w(φ), V⁰ = 2.1 m²/s², σ = 0.3 m, d the centre distance,
   r_ab the sum of the radii, n_ab the unit vector away from the other, w = 1 within the 200° field of view
   and c = 0.5 behind;
-* walls: (U⁰ / R) exp(−(clearance − r) / R) along the clearance gradient, U⁰ = 10 m²/s², R = 0.2 m;
+* walls: (U⁰ / R) exp(−d_B / R) along the clearance gradient, U⁰ = 10 m²/s², R = 0.2 m, d_B the distance
+  from the walker's centre to the nearest wall or furniture (the paper's ‖r_αB‖);
 * speed at most 1.3 v⁰ (the paper's maximal speed).
 
 Walkers pass each other on the right: with another walker in the way (within ±45° of the way to the goal,
@@ -19,7 +20,8 @@ how close it is (the bare circular force lets two walkers meeting head-on stall)
 to an *attentive* walker: the same repulsion as from a person and the same veering, and the walker slows
 (to no less than 30 % of v⁰) and stops when the gap falls below ``stop_gap_m``, so it walks around or stops
 rather than walk into a robot that stands still. A
-walker held still for ``turn_back_after_s`` (a way that stays blocked) turns back toward its other goal. An *inattentive* walker (a fraction ``inattentive_fraction`` of them, e.g.
+walker that stays within ``held_radius_m`` of one spot for ``turn_back_after_s`` (a way that stays blocked,
+also when the forces only rock it back and forth) turns back toward its other goal. An *inattentive* walker (a fraction ``inattentive_fraction`` of them, e.g.
 looking at a phone) ignores the robot altogether. Walkers never enter cells where they would overlap a
 wall (the step is refused and the walker stops). Positions advance with semi-implicit Euler at the
 simulator's collision sub-step (20 ms).
@@ -69,19 +71,19 @@ class CrowdParams:
     yield_distance_m: float = 1.0
     stop_gap_m: float = 0.15
     turn_back_after_s: float = 3.0
+    held_radius_m: float = 0.2
 
 
-def _flow_field(free: FreeSpace, goal: np.ndarray) -> np.ndarray:
-    """(rows, cols, 2) unit direction of geodesic descent toward ``goal``: the 8 neighbours' unit vectors
-    weighted by how much nearer each brings the walker (m per m), so the direction is smooth rather than one of 8
-    (0 at the goal and where unreachable)."""
-    field = free.geodesic_from(goal)
+def _flow_field(field: np.ndarray, resolution_m: float) -> np.ndarray:
+    """(rows, cols, 2) unit direction of descent of a goal's geodesic distance ``field`` (m, cells of
+    ``resolution_m``): the 8 neighbours' unit vectors weighted by how much nearer each brings the walker (m per
+    m), so the direction is smooth rather than one of 8 (0 at the goal and where unreachable)."""
     padded = np.pad(field, 1, constant_values=np.inf)
     rows, cols = field.shape
     shifted = np.stack([padded[1 + di:1 + di + rows, 1 + dj:1 + dj + cols] for di, dj in _NEIGHBOURS])
     lengths = np.linalg.norm(_NEIGHBOURS, axis=1)
     with np.errstate(invalid="ignore"):
-        slope = (field[None] - shifted) / (lengths[:, None, None] * free.grid.resolution_m)
+        slope = (field[None] - shifted) / (lengths[:, None, None] * resolution_m)
     weight = np.where(np.isfinite(slope) & (slope > 0), slope, 0.0)
     direction = np.einsum("nij,nk->ijk", weight, _NEIGHBOURS / lengths[:, None])
     norm = np.linalg.norm(direction, axis=-1, keepdims=True)
@@ -93,7 +95,9 @@ class Crowd:
 
     def __init__(self, walkers: tuple[Walker, ...], free: FreeSpace, params: CrowdParams | None = None) -> None:
         self.walkers, self.free, self.params = walkers, free, params or CrowdParams()
-        self._flows = [(_flow_field(free, np.asarray(w.a)), _flow_field(free, np.asarray(w.b))) for w in walkers]
+        res = free.grid.resolution_m
+        self._flows = [tuple(_flow_field(free.geodesic_from(np.asarray(goal)), res) for goal in (w.a, w.b))
+                       for w in walkers]
         gradient = np.gradient(free.clearance_m, free.grid.resolution_m)
         norm = np.hypot(*gradient)
         self._away_from_walls = np.stack(gradient, axis=-1) / np.maximum(norm, 1e-9)[..., None]
@@ -105,6 +109,7 @@ class Crowd:
         self.velocities = np.zeros_like(self.positions)
         self._toward_b = np.ones(len(self.walkers), dtype=bool)
         self._pause_left = np.zeros(len(self.walkers))
+        self._anchor = self.positions.copy()  # where each walker was when it last moved ``held_radius_m``
         self._held_s = np.zeros(len(self.walkers))
 
     def step(self, dt_s: float, robot_xy: np.ndarray, robot_radius_m: float) -> np.ndarray:
@@ -117,7 +122,7 @@ class Crowd:
         goals = np.array([w.b if toward_b else w.a for w, toward_b in zip(self.walkers, self._toward_b)])
         arrived = np.linalg.norm(goals - self.positions, axis=1) < p.goal_reached_m
         for k in np.flatnonzero(arrived & (self._pause_left <= 0)):
-            self._toward_b[k] = ~self._toward_b[k]
+            self._turn_back(k)
             self._pause_left[k] = self.walkers[k].pause_s
         direction = np.array([self._flows[k][1 if self._toward_b[k] else 0][cells[k, 0], cells[k, 1]]
                               for k in range(len(self.walkers))])
@@ -129,7 +134,7 @@ class Crowd:
         desired = self._give_way(desired, robot, robot_radius_m, direction, attentive)
         force = (desired - self.velocities) / p.relaxation_s
         force += self._repulsion(heading, robot, robot_radius_m, attentive)
-        force += self._wall_repulsion(cells)
+        force += self._wall_repulsion(cells, direction)
         velocities = self.velocities + force * dt_s
         top = p.max_speed_factor * speed
         norm = np.linalg.norm(velocities, axis=1)
@@ -139,12 +144,22 @@ class Crowd:
         self.positions = np.where(fits[:, None], proposed, self.positions)
         self.velocities = np.where(fits[:, None], velocities, 0.0)
         self._pause_left = np.maximum(self._pause_left - dt_s, 0.0)
-        held = (np.linalg.norm(self.velocities, axis=1) < 0.05) & (self._pause_left <= 0)
-        self._held_s = np.where(held, self._held_s + dt_s, 0.0)
-        for k in np.flatnonzero(self._held_s > p.turn_back_after_s):  # a way that stays blocked: walk back
-            self._toward_b[k] = ~self._toward_b[k]
-            self._held_s[k] = 0.0
+        self._note_progress(dt_s)
         return self.positions
+
+    def _turn_back(self, k: int) -> None:
+        self._toward_b[k] = ~self._toward_b[k]
+        self._held_s[k] = 0.0
+
+    def _note_progress(self, dt_s: float) -> None:
+        """Turn back the walkers that stayed within ``held_radius_m`` of one spot for ``turn_back_after_s``
+        (not counting pauses)."""
+        p = self.params
+        moved = np.linalg.norm(self.positions - self._anchor, axis=1) > p.held_radius_m
+        self._anchor = np.where(moved[:, None], self.positions, self._anchor)
+        self._held_s = np.where(moved | (self._pause_left > 0), 0.0, self._held_s + dt_s)
+        for k in np.flatnonzero(self._held_s > p.turn_back_after_s):  # a way that stays blocked: walk back
+            self._turn_back(k)
 
     def _heading(self, direction: np.ndarray) -> np.ndarray:
         """Each walker's facing: its velocity, or its desired direction when (nearly) at rest."""
@@ -197,12 +212,15 @@ class Crowd:
         strength[:, -1] *= attentive
         return np.einsum("ij,ijk->ik", strength, unit)
 
-    def _wall_repulsion(self, cells: np.ndarray) -> np.ndarray:
-        """(P, 2) push away from the nearest wall or furniture for walkers in grid ``cells`` (P, 2)."""
+    def _wall_repulsion(self, cells: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """(P, 2) push away from the nearest wall or furniture for walkers in grid ``cells`` (P, 2), without its
+        part against each walker's way ``direction`` (P, 2 unit; the geodesic keeps the way clear of walls)."""
         p = self.params
         clearance = self.free.clearance_m[cells[:, 0], cells[:, 1]]
-        strength = (p.wall_potential_m2ps2 / p.wall_range_m) * np.exp(-(clearance - p.person_radius_m) / p.wall_range_m)
-        return strength[:, None] * self._away_from_walls[cells[:, 0], cells[:, 1]]
+        strength = (p.wall_potential_m2ps2 / p.wall_range_m) * np.exp(-clearance / p.wall_range_m)
+        force = strength[:, None] * self._away_from_walls[cells[:, 0], cells[:, 1]]
+        backward = np.minimum(np.einsum("pk,pk->p", force, direction), 0.0)
+        return force - backward[:, None] * direction
 
     def _fits(self, positions: np.ndarray) -> np.ndarray:
         """Whether a walker's disc at each position stays clear of walls and furniture."""

@@ -23,8 +23,8 @@ __all__ = ["Collision", "NavigationEnv"]
 @dataclass(frozen=True)
 class Collision:
     """Where (world x, y in m) and when (s) the robot touched something, and what: 'static' (a wall or
-    furniture), 'person' (the robot drove into a person) or 'by-person' (a person walked into the robot
-    while it stood still, |v| < 0.02 m/s)."""
+    furniture), 'person' (the robot drove into a person: it was moving toward them at 0.02 m/s or more) or
+    'by-person' (a person walked into the robot while it stood still or moved away from them)."""
 
     time_s: float
     xy: tuple[float, float]
@@ -87,6 +87,15 @@ class NavigationEnv:
         close = np.linalg.norm(people_xy - xy[:, None, :], axis=-1) < self.robot.radius_m + PERSON_RADIUS_M
         return static | close.any(axis=1)
 
+    @staticmethod
+    def _toward_nearest_person(pose: np.ndarray, v_mps: float, people_xy: np.ndarray) -> float:
+        """The robot's speed (m/s) toward the nearest person: its velocity v along its heading, projected on
+        the direction to them (negative when it moves away)."""
+        offset = people_xy - pose[:2]
+        nearest = offset[int(np.argmin(np.linalg.norm(offset, axis=1)))]
+        heading = np.array([np.cos(pose[2]), np.sin(pose[2])])
+        return float(v_mps * heading @ nearest / max(np.linalg.norm(nearest), 1e-9))
+
     def _observe(self) -> Observation:
         if self.episode.people:
             people = self.crowd.positions
@@ -122,7 +131,7 @@ class NavigationEnv:
             if disk_hits_boxes(poses[first:first + 1, :2], r.radius_m, *self._boxes)[0]:
                 kind = "static"
             else:
-                kind = "person" if abs(v) >= 0.02 else "by-person"
+                kind = "person" if self._toward_nearest_person(poses[first], v, people[first]) >= 0.02 else "by-person"
             self.collisions.append(Collision(self.time_s + float(times[first]), tuple(map(float, poses[first, :2])),
                                              kind))
             poses = poses[:first]
