@@ -110,3 +110,16 @@ def test_the_configured_predictor_is_built():
     assert make_predictor(preset("egonav").prediction, camera).name == "map-poses"
     with pytest.raises(ConfigError, match="needs a checkpoint"):
         make_predictor(load_config({"prediction": {"predictor": "gnm"}}).prediction, camera)
+
+
+
+def test_only_egonav_plus_hands_tracked_people_to_its_planner(options):
+    from egonav.planner.avoidance import People
+
+    for name, tracks in (("egonav+", True), ("egonav", False)):
+        agent, env, obs = _short_episode(name, dataclasses.replace(options, people=2))
+        for _ in range(5):
+            command, trace = agent.step(obs)
+            assert trace.plan is not None
+            assert isinstance(trace.people, People) if tracks else trace.people is None
+            obs, _ = env.step(command)
