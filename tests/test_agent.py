@@ -113,10 +113,10 @@ def test_the_configured_predictor_is_built():
 
 
 
-def test_only_egonav_plus_hands_tracked_people_to_its_planner(options):
+def test_only_egonav_plus_avoid_hands_tracked_people_to_its_planner(options):
     from egonav.planner.avoidance import People
 
-    for name, tracks in (("egonav+", True), ("egonav", False)):
+    for name, tracks in (("egonav+avoid", True), ("egonav+", False)):
         agent, env, obs = _short_episode(name, dataclasses.replace(options, people=2))
         for _ in range(5):
             command, trace = agent.step(obs)

@@ -79,6 +79,34 @@ def test_a_person_walking_at_a_standing_robot_is_closing_in():
     assert not awareness.closing_in(_people((2.0, 1.5), (-1.0, 0.0)))  # passes 1.5 m aside
 
 
+def _grid_with(points: np.ndarray):
+    """A bird's-eye grid (base frame, 5 cm cells) whose obstacle cells hold ``points`` (N, 2)."""
+    from egonav.geometry import GridSpec
+    from egonav.perception.birdseye import OBSTACLE, BirdsEyeGrid
+
+    spec = GridSpec.covering(0.0, 4.0, -4.0, 4.0, 0.05)
+    state = np.zeros(spec.shape, dtype=np.uint8)
+    ij = spec.cell_of(points)
+    state[ij[:, 0], ij[:, 1]] = OBSTACLE
+    return BirdsEyeGrid(spec, state, np.zeros(spec.shape), np.zeros(spec.shape))
+
+
+def test_a_walking_person_becomes_a_person_and_a_post_never_does():
+    from egonav.perception.synthetic_tracks import disc_surface_points
+
+    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS)
+    post = disc_surface_points(np.array([2.0, 1.5]), 0.15, np.zeros(2))
+    found = []
+    for k in range(10):  # 2 s at 5 Hz, walking +y at 1 m/s from (2.5, −1.5)
+        person = disc_surface_points(np.array([2.5, -1.5 + 0.2 * k]), 0.25, np.zeros(2))
+        found.append(awareness.observe(_grid_with(np.vstack([post, person])), 0.2 * k, Pose2D.identity()))
+    assert len(found[2]) == 0  # three updates before the tracker may call it moving, three cycles more
+    people = found[-1]
+    assert len(people) == 1
+    np.testing.assert_allclose(people.velocity[0], [0.0, 1.0], atol=0.15)
+    assert np.linalg.norm(people.position[0] - [2.5, 0.3]) < 0.25  # the visible outline's centroid
+
+
 def test_the_robot_backs_away_only_along_its_trail_and_within_its_allowance():
     awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS)
     assert awareness.back_away_room_m(Pose2D(0.0, 0.0, 0.0)) == 0.0  # no trail yet

@@ -101,6 +101,8 @@ _GNM_RETRIEVAL = {"localization.tracker": "temporal-distance", "prediction.predi
 _VINT_RETRIEVAL = {**_GNM_RETRIEVAL, "prediction.predictor": "vint-sim"}
 _NOMAD_RETRIEVAL = {**_GNM_RETRIEVAL, "prediction.predictor": "nomad-sim", "prediction.context_size": 3}
 
+_EGONAV_PLUS = {"localization.tracker": "odometry", "localization.recovery_mode": "closed-loop", "vpr.backend": "vpr-sim"}
+
 # PlaceNav's Bayesian querier in place of its sliding window (its own best configuration).
 _BAYES = {**_NO_FILTERING, "localization.tracker": "bayes"}
 
@@ -118,11 +120,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     "egonav-no-safe": {"refinement.use_safe": False},
     "egonav-no-coher": {"refinement.use_coher": False},
     "egonav-no-prior": {"refinement.use_prior": False},
-    # ours: odometry in the tracker, closed-loop recovery, the shipped learned descriptor, which beat HOG
-    # in this preset on the published seeds (docs/benchmark.md: 86.7 % against 81.1 %), and velocity-aware
-    # avoidance of people
-    "egonav+": {"localization.tracker": "odometry", "localization.recovery_mode": "closed-loop",
-                "vpr.backend": "vpr-sim", "avoidance.enabled": True},
+    # ours: odometry in the tracker, closed-loop recovery, and the shipped learned descriptor, which beat HOG
+    # in this preset on the published seeds (docs/benchmark.md: 86.7 % against 81.1 %)
+    "egonav+": _EGONAV_PLUS,
+    # egonav+ with velocity-aware avoidance of people; not egonav+'s default: with two walkers it arrived in
+    # 50.0 % of medium episodes against egonav+'s 63.3 % (docs/benchmark.md, Table VII)
+    "egonav+avoid": {**_EGONAV_PLUS, "avoidance.enabled": True},
 }
 """Each preset as overrides of the default (full ``egonav``) configuration; see DESIGN.md section 5."""
 

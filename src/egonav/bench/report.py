@@ -23,7 +23,7 @@ LEVEL_ORDER = ("short", "medium", "long")
 LEVEL_NAMES = {"short": "< 10 m", "medium": "10–20 m", "long": "> 20 m"}
 PROGRESSIVE = ("placenav", "placenav-falco", "egonav-refine", "egonav-adaptive", "egonav")
 ENERGY = ("egonav", "egonav-no-safe", "egonav-no-coher", "egonav-no-prior")
-BEYOND = ("placenav-bayes", "placenav-bayes-falco", "egonav+")
+BEYOND = ("placenav-bayes", "placenav-bayes-falco", "egonav+", "egonav+avoid")
 
 
 def _cell(s: dict) -> str:
@@ -174,7 +174,7 @@ def write_reports(records: list[dict], out: Path) -> str:
         parts.append(_write(out, "table7_density", "SR and collisions against crowd density (10–20 m)",
                             ["preset"] + [f"{n} people" for n in densities], rows,
                             note + " Collisions: episodes that ended in one (with a person: the robot drove into "
-                            "one or one walked into the stopped robot)."))
+                            "one, or one walked into the robot while it stood or moved away)."))
     header, rows = failure_table(records)
     if rows:
         parts.append(_write(out, "failures", "How the episodes failed (egonav.bench.attribution)", header, rows,

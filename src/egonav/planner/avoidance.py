@@ -1,4 +1,4 @@
-"""Velocity-aware avoidance of people (``avoidance.enabled``, the ``egonav+`` preset).
+"""Velocity-aware avoidance of people (``avoidance.enabled``, the ``egonav+avoid`` preset).
 
 The paper's planner reacts to the current depth frame only. With avoidance on, every cycle:
 
@@ -44,7 +44,7 @@ class AvoidanceConfig(StageConfig):
     """Tracking people and planning against their predicted positions (module docstring)."""
 
     enabled: bool = param(False, doc="track moving obstacles and plan against their predicted positions, wait, "
-                          "yield and back away (egonav+); off: the paper's reactive planner",
+                          "yield and back away (egonav+avoid); off: the paper's reactive planner",
                           source="DESIGN.md presets (the paper's future work)")
     horizon_s: float = param(3.0, doc="path samples the robot reaches later than this are not checked against "
                              "people", unit="s", source="our choice (a 3 m path at 1 m/s)", lo=0.0, hi=30.0)
