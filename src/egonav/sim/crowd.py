@@ -12,6 +12,8 @@ Phys. Rev. E 51 (1995), in its circular form:
   and c = 0.5 behind;
 * walls: (U⁰ / R) exp(−d_B / R) along the clearance gradient, U⁰ = 10 m²/s², R = 0.2 m, d_B the distance
   from the walker's centre to the nearest wall or furniture (the paper's ‖r_αB‖);
+  without its part against the walker's way (ours: with one nearest wall point, a door's jambs otherwise
+  hold a slow walker back for good);
 * speed at most 1.3 v⁰ (the paper's maximal speed).
 
 Walkers pass each other on the right: with another walker in the way (within ±45° of the way to the goal,
