@@ -21,9 +21,9 @@ closer than ``yield_distance_m`` of gap) the desired direction turns right by up
 how close it is (the bare circular force lets two walkers meeting head-on stall). The robot is one more disc
 to an *attentive* walker: the same repulsion as from a person and the same veering, and the walker slows
 (to no less than 30 % of v⁰) and stops when the gap falls below ``stop_gap_m``, so it walks around or stops
-rather than walk into a robot that stands still. A
-walker that stays within ``held_radius_m`` of one spot for ``turn_back_after_s`` (a way that stays blocked,
-also when the forces only rock it back and forth) turns back toward its other goal. An *inattentive* walker (a fraction ``inattentive_fraction`` of them, e.g.
+rather than walk into a robot that stands still. A walker that stays within ``held_radius_m`` of one spot
+for ``turn_back_after_s`` (a way that stays blocked, also when the forces only rock it back and forth) turns
+back toward its other goal. An *inattentive* walker (a fraction ``inattentive_fraction`` of them, e.g.
 looking at a phone) ignores the robot altogether. Walkers never enter cells where they would overlap a
 wall (the step is refused and the walker stops). Positions advance with semi-implicit Euler at the
 simulator's collision sub-step (20 ms).
