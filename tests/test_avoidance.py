@@ -17,10 +17,10 @@ CONFIG = AvoidanceConfig(enabled=True, person_radius_m=0.3, time_slack_s=0.0, un
 ROBOT_RADIUS = 0.18
 
 
-def _straight_path(length_m: float = 3.0, spacing_m: float = 0.1) -> np.ndarray:
-    """(1, K, 2) one path straight ahead along x."""
+def _straight_path(length_m: float = 3.0, spacing_m: float = 0.1) -> tuple[np.ndarray, np.ndarray]:
+    """(1, K, 2) samples of one path straight ahead along x, and their (1, K) arc length."""
     x = np.arange(0.0, length_m + 1e-9, spacing_m)
-    return np.stack([x, np.zeros_like(x)], axis=-1)[None]
+    return np.stack([x, np.zeros_like(x)], axis=-1)[None], x[None]
 
 
 def _people(position, velocity, position_sigma=0.0, velocity_sigma=0.0) -> People:
@@ -32,35 +32,35 @@ def test_a_person_crossing_where_the_robot_will_be_then_blocks_the_path():
     # the robot at 0.5 m/s reaches x = 2 m after 4 s... with a 3 s horizon it is checked up to x = 1.5 m;
     # a person at (1, −1) walking +y at 0.5 m/s is at (1, 0) after 2 s, when the robot reaches x = 1 m
     people = _people((1.0, -1.0), (0.0, 0.5))
-    assert paths_crossed(_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [True]
+    assert paths_crossed(*_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [True]
 
 
 def test_a_person_who_will_have_passed_does_not_block_the_path():
     # the same person, 1 m farther along: at (1, +1) after 2 s, 1 m beside the robot's sample
     people = _people((1.0, 0.0), (0.0, 0.5))
-    assert paths_crossed(_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [False]
+    assert paths_crossed(*_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [False]
 
 
 def test_the_reach_is_the_persons_radius_plus_the_clearance():
     # a person standing 0.49 m beside the path: blocked at clearance 0.2 (0.3 + 0.2 = 0.5), not at 0.18
     people = _people((1.0, 0.49), (0.0, 0.0))
-    assert paths_crossed(_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [True]
-    assert paths_crossed(_straight_path(), people, 0.5, 0.18, CONFIG).tolist() == [False]
+    assert paths_crossed(*_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [True]
+    assert paths_crossed(*_straight_path(), people, 0.5, 0.18, CONFIG).tolist() == [False]
 
 
 def test_samples_beyond_the_horizon_are_not_checked():
     # standing at x = 2.5 m: the robot gets there after 5 s at 0.5 m/s (horizon 3 s), after 2.5 s at 1 m/s
     people = _people((2.5, 0.0), (0.0, 0.0))
-    assert paths_crossed(_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [False]
-    assert paths_crossed(_straight_path(), people, 1.0, 0.2, CONFIG).tolist() == [True]
+    assert paths_crossed(*_straight_path(), people, 0.5, 0.2, CONFIG).tolist() == [False]
+    assert paths_crossed(*_straight_path(), people, 1.0, 0.2, CONFIG).tolist() == [True]
 
 
 def test_the_velocity_uncertainty_widens_the_disc_with_the_lead_time():
     # 0.8 m beside the sample the robot reaches at t = 2 s: 0.3 + 0.2 + 1 × sqrt(0² + (0.2 × 2)²) = 0.9 > 0.8
     people = _people((1.0, 0.8), (0.0, 0.0), velocity_sigma=0.2)
     widened = AvoidanceConfig(enabled=True, time_slack_s=0.0, uncertainty_sigmas=1.0)
-    assert paths_crossed(_straight_path(), people, 0.5, 0.2, widened).tolist() == [True]
-    assert paths_crossed(_straight_path(), _people((1.0, 0.8), (0.0, 0.0)), 0.5, 0.2, widened).tolist() == [False]
+    assert paths_crossed(*_straight_path(), people, 0.5, 0.2, widened).tolist() == [True]
+    assert paths_crossed(*_straight_path(), _people((1.0, 0.8), (0.0, 0.0)), 0.5, 0.2, widened).tolist() == [False]
 
 
 def test_tracks_in_the_odometry_frame_are_seen_from_the_robot():

@@ -23,12 +23,25 @@ __all__ = [
     "PinholeCamera",
     "Pose2D",
     "depth_to_points_base",
+    "distance_to_polyline",
     "pixel_rays_base",
     "point_components",
     "ray_components",
     "relative_poses",
     "wrap_angle",
 ]
+
+
+def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """(K,) Euclidean distance (m) of (K, 2) points to a (L, 2) polyline (a single point when L = 1)."""
+    points, polyline = np.asarray(points, float), np.asarray(polyline, float)
+    if len(polyline) == 1:
+        return np.linalg.norm(points - polyline[0], axis=1)
+    a, b = polyline[:-1], polyline[1:]
+    ab = b - a
+    t = np.clip(np.einsum("kld,ld->kl", points[:, None] - a[None], ab) / np.maximum((ab * ab).sum(1), 1e-12), 0, 1)
+    nearest = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(points[:, None] - nearest, axis=2).min(axis=1)
 
 
 def wrap_angle(angle_rad: float | np.ndarray) -> float | np.ndarray:

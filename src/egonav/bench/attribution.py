@@ -24,6 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from egonav.geometry import distance_to_polyline
+
 __all__ = ["CORRIDOR_M", "FAILURE_CAUSES", "STALL_PROGRESS_M", "STALL_S", "Failure", "attribute_failure",
            "distance_to_polyline"]
 
@@ -40,18 +42,6 @@ class Failure:
 
     cause: str
     where_xy: tuple[float, float]
-
-
-def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """(K,) Euclidean distance (m) of (K, 2) points to a (L, 2) polyline (a single point when L = 1)."""
-    points, polyline = np.asarray(points, float), np.asarray(polyline, float)
-    if len(polyline) == 1:
-        return np.linalg.norm(points - polyline[0], axis=1)
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    t = np.clip(np.einsum("kld,ld->kl", points[:, None] - a[None], ab) / np.maximum((ab * ab).sum(1), 1e-12), 0, 1)
-    nearest = a[None] + t[..., None] * ab[None]
-    return np.linalg.norm(points[:, None] - nearest, axis=2).min(axis=1)
 
 
 def attribute_failure(*, stop_reason: str, collision_kinds: list[str], collision_xy: list, trajectory: np.ndarray,

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from egonav.geometry import Pose2D
+from egonav.geometry import Pose2D, distance_to_polyline
 from egonav.params import StageConfig, param
 from egonav.perception.moving import MovingObstacleTracker, TrackedObstacle, obstacle_points
 
@@ -107,32 +107,16 @@ def people_in_base(tracks: tuple[TrackedObstacle, ...], odom_T_base: Pose2D) -> 
                   np.array([t.track_id for t in tracks], dtype=int))
 
 
-_TIMED: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-
-
-def _timed_samples(samples: np.ndarray, every: int) -> tuple[np.ndarray, np.ndarray]:
-    """Every ``every``-th sample of each path (P, K, 2) and its arc length from the robot (P, K) in m, kept per
-    samples array (the planner's lookups are cached, so their arrays recur)."""
-    key = (id(samples), every)
-    cached = _TIMED.get(key)
-    if cached is None or cached[0] is not samples:
-        steps = np.linalg.norm(np.diff(samples, axis=1), axis=-1)
-        arc = np.concatenate([np.zeros((len(samples), 1)), np.cumsum(steps, axis=1)], axis=1)
-        if len(_TIMED) >= 32:
-            _TIMED.clear()
-        cached = _TIMED[key] = (samples, samples[:, ::every], arc[:, ::every])
-    return cached[1], cached[2]
-
-
-def paths_crossed(samples: np.ndarray, people: People, speed_mps: float, clearance_m: float,
+def paths_crossed(samples: np.ndarray, arc_m: np.ndarray, people: People, speed_mps: float, clearance_m: float,
                   config: AvoidanceConfig) -> np.ndarray:
-    """(P,) whether a person's predicted disc covers a sample of each path (P, K, 2; base frame, m) when the
-    robot, driving at ``speed_mps``, passes it (module docstring, step 2)."""
+    """(P,) whether a person's predicted disc covers a sample of each path (P, K, 2; base frame, m; ``arc_m``
+    (P, K) its arc length from the robot) when the robot, driving at ``speed_mps``, passes it (module
+    docstring, step 2)."""
     if len(people) == 0 or speed_mps <= 0:
         return np.zeros(len(samples), dtype=bool)
-    spacing = float(np.linalg.norm(samples[0, 1] - samples[0, 0])) if samples.shape[1] > 1 else 1.0
+    spacing = float(arc_m[0, 1]) if samples.shape[1] > 1 else 1.0
     every = max(1, int(round(config.sample_spacing_m / max(spacing, 1e-9))))
-    points, arc = _timed_samples(samples, every)
+    points, arc = samples[:, ::every], arc_m[:, ::every]
     arrival = arc / speed_mps
     near_term = arrival <= config.horizon_s
     crossed = np.zeros(len(samples), dtype=bool)
@@ -170,8 +154,7 @@ class PeopleAwareness:
         self._moving_cycles: dict[int, int] = {}  # track id → cycles in a row flagged moving
         self._person_until_s: dict[int, float] = {}  # track id → time until which it counts as a person
         self._trail.clear()
-        self._backed_m = 0.0
-        self._back_from: Pose2D | None = None
+        self._back_from: Pose2D | None = None  # where the current encounter's backing away began
 
     def observe(self, grid, time_s: float, odom_T_base: Pose2D) -> People:
         """Track the grid's obstacle cells seen at ``time_s`` with the robot at ``odom_T_base`` (odometry frame)
@@ -191,7 +174,7 @@ class PeopleAwareness:
         """Record the pose after a cycle that drove forward (the trail the robot may back along)."""
         if v_mps > 0:
             self._trail.append(np.array([odom_T_base.x, odom_T_base.y]))
-            self._backed_m, self._back_from = 0.0, None
+            self._back_from = None
 
     def in_the_way(self, people: People, half_view_rad: float) -> bool:
         """Whether a person stands or walks nearer than ``wait_range_m`` in front (inside ±``half_view_rad``)."""
@@ -221,8 +204,8 @@ class PeopleAwareness:
         c = self.config
         if self._back_from is None:
             self._back_from = odom_T_base
-        self._backed_m = math.hypot(odom_T_base.x - self._back_from.x, odom_T_base.y - self._back_from.y)
-        allowance = c.back_away_max_m - self._backed_m
+        backed_m = math.hypot(odom_T_base.x - self._back_from.x, odom_T_base.y - self._back_from.y)
+        allowance = c.back_away_max_m - backed_m
         if allowance <= 0 or len(self._trail) < 2:
             return 0.0
         trail = np.array(self._trail)
@@ -230,16 +213,7 @@ class PeopleAwareness:
         steps = np.minimum(steps, allowance)
         behind = np.array([odom_T_base.x, odom_T_base.y]) - steps[:, None] * [math.cos(odom_T_base.yaw),
                                                                               math.sin(odom_T_base.yaw)]
-        on_trail = _distance_to_polyline(behind, trail) <= c.trail_tolerance_m
+        on_trail = distance_to_polyline(behind, trail) <= c.trail_tolerance_m
         clear = int(np.argmin(on_trail)) if not on_trail.all() else len(steps)
         return float(steps[clear - 1]) if clear else 0.0
 
-
-def _distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """(N,) distance (m) from each point (N, 2) to a polyline (K ≥ 2, 2)."""
-    a, b = polyline[:-1], polyline[1:]
-    ab = b - a
-    length2 = np.maximum(np.einsum("ki,ki->k", ab, ab), 1e-12)
-    u = np.clip(np.einsum("nki,ki->nk", points[:, None] - a[None], ab) / length2, 0.0, 1.0)
-    nearest = a[None] + u[..., None] * ab[None]
-    return np.linalg.norm(points[:, None] - nearest, axis=-1).min(axis=1)

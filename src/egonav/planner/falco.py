@@ -215,7 +215,7 @@ class FalcoPlanner:
         blocked = lookup.path_cells[:, cells] @ counts.astype(np.float32) if len(cells) else np.zeros(len(lookup.group))
         free = (np.asarray(blocked).ravel() < params.tolerance) & lookup.in_view
         if people is not None and avoidance is not None and len(people):
-            free &= ~paths_crossed(lookup.samples, people, params.speed_mps, self.clearance_m(scale), avoidance)
+            free &= ~paths_crossed(lookup.samples, lookup.arc_m, people, params.speed_mps, self.clearance_m(scale), avoidance)
         k = min(int(np.searchsorted(lookup.ranges, min(rho, lookup.ranges[-1]))), len(lookup.ranges) - 1)
         candidates = np.flatnonzero(free)  # the likelihood of a blocked path is 0: only the free ones are scored
         d2 = ((lookup.samples[candidates, k] - wp) ** 2).sum(axis=1)

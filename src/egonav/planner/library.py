@@ -62,7 +62,8 @@ class PathLookup:
         scale: S; rotations_deg: (K,) rotation of each copy of the library;
         grid: the robot-frame cells; path_cells: (K·343, cells) CSC, 1 where a point in the cell blocks the
         (rotation-major) path, so blocked counts are ``path_cells[:, occupied] @ counts``; samples: (K·343, M, 2) metric path samples (m);
-        ranges: (M,) range of each sample along r (m); heading_deg: (K·343, M) path direction at each sample;
+        ranges: (M,) range of each sample along r (m); arc_m: (K·343, M) arc length from the origin to each
+        sample (m); heading_deg: (K·343, M) path direction at each sample;
         in_view: (K·343,) paths that stay inside the field of view; group: (K·343,) group id 0…6;
         candidate: (K·343,) the (rotation, group) candidate of each path, rotation · 7 + group.
     """
@@ -73,6 +74,7 @@ class PathLookup:
     path_cells: csc_matrix
     samples: np.ndarray
     ranges: np.ndarray
+    arc_m: np.ndarray
     heading_deg: np.ndarray
     in_view: np.ndarray
     group: np.ndarray
@@ -120,6 +122,7 @@ def _build_lookup(scale: float, clearance_m: float, cell_m: float, hfov_deg: flo
     samples = np.concatenate([rot_x, rot_y], axis=-1).reshape(-1, len(idx), 2)  # (K·343, M, 2)
     ranges = np.linalg.norm(local[0], axis=-1)
     step = np.diff(samples, axis=1)
+    arc = np.concatenate([np.zeros((len(samples), 1)), np.cumsum(np.linalg.norm(step, axis=-1), axis=1)], axis=1)
     heading = np.degrees(np.arctan2(step[..., 1], step[..., 0]))
     heading = np.concatenate([heading, heading[:, -1:]], axis=1)
     bearing = np.degrees(np.arctan2(samples[..., 1], samples[..., 0]))
@@ -148,4 +151,4 @@ def _build_lookup(scale: float, clearance_m: float, cell_m: float, hfov_deg: flo
     path_cells.data[:] = 1.0
     group = np.tile(groups, len(rotations))
     candidate = np.repeat(np.arange(len(rotations)), len(groups)) * NUM_GROUPS + group
-    return PathLookup(scale, rotations, grid, path_cells, samples, ranges, heading, in_view, group, candidate)
+    return PathLookup(scale, rotations, grid, path_cells, samples, ranges, arc, heading, in_view, group, candidate)
