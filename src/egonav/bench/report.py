@@ -17,7 +17,8 @@ from egonav.bench.metrics import summarise
 from egonav.sim.episodes import DYNAMIC_PEOPLE
 from egonav.trace import STAGES
 
-__all__ = ["failure_table", "localization_table", "row_name", "write_reports"]
+__all__ = ["episode_key", "failure_table", "finished_and_lost", "localization_table", "people_of", "row_name",
+           "write_reports", "write_table"]
 
 LEVEL_ORDER = ("short", "medium", "long")
 LEVEL_NAMES = {"short": "< 10 m", "medium": "10–20 m", "long": "> 20 m"}
@@ -32,7 +33,8 @@ def _cell(s: dict) -> str:
     return f"{s['sr']:.1f} [{s['sr_lo']:.0f}–{s['sr_hi']:.0f}] / {s['spl']:.1f} (n={s['n']})"
 
 
-def _write(out: Path, name: str, title: str, header: list[str], rows: list[list[str]], note: str) -> str:
+def write_table(out: Path, name: str, title: str, header: list[str], rows: list[list[str]], note: str) -> str:
+    """Write ``out/name.md`` (titled, with ``note`` under it) and ``out/name.csv``; return the Markdown."""
     md = [f"### {title}", "", "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(r) + " |" for r in rows]
     md += ["", note, ""]
@@ -110,10 +112,31 @@ def people_of(record: dict) -> int:
     return int(record.get("people", DYNAMIC_PEOPLE if record["dynamic"] else 0))
 
 
+def episode_key(record: dict) -> tuple:
+    """What makes two records the same episode (``config_hash`` is None in records written before it was kept;
+    records written before the simulator had odometry ran without it, before ``--vpr`` with the default, and before
+    ``--people`` with two people when dynamic)."""
+    return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"],
+            record.get("vpr", "default"), record["level"],
+            record["seed"], record["dynamic"], record["lighting_shift"], record.get("camera_effects", False),
+            record.get("odometry_noise"), record.get("scenes", "eval"), record.get("map_source", "collected"),
+            people_of(record))
+
+
+def finished_and_lost(records: list[dict]) -> tuple[list[dict], list[dict]]:
+    """The records of finished episodes, and those of lost episodes (no worker finished them) that no later
+    record finished."""
+    finished = [r for r in records if "lost" not in r]
+    keys = {episode_key(r) for r in finished}
+    return finished, [r for r in records if "lost" in r and episode_key(r) not in keys]
+
+
 def write_reports(records: list[dict], out: Path) -> str:
-    """Write every table that the records support into ``out`` (Markdown + CSV); return the Markdown."""
+    """Write every table that the records support into ``out`` (Markdown + CSV); return the Markdown. Lost
+    episodes are listed after the tables, not counted in them."""
     out.mkdir(parents=True, exist_ok=True)
-    records = [{**r, "preset": row_name(r)} for r in records]
+    finished, lost = finished_and_lost(records)
+    records = [{**r, "preset": row_name(r)} for r in finished]
     radius = sorted({r["success_radius_m"] for r in records})
     note = (f"SR % [95 % Wilson interval] / SPL %, success radius {', '.join(f'{x:g} m' for x in radius)}; "
             f"predictor(s): {', '.join(sorted({r['predictor'] for r in records}))}.")
@@ -130,14 +153,14 @@ def write_reports(records: list[dict], out: Path) -> str:
                 + [_cell(summarise([r for r in static if r["preset"] == p and r["lighting_shift"] == shift]))]
                 for p in presets]
         name = "table2_main" + ("_lighting_shift" if shift else "")
-        parts.append(_write(out, name, "Table II: presets × distance" + (" (lighting shift)" if shift else ""),
+        parts.append(write_table(out, name, "Table II: presets × distance" + (" (lighting shift)" if shift else ""),
                             header, rows, note))
     for name, title, group in (("table4_progressive", "Table IV: progressive ablation", PROGRESSIVE),
                                ("table5_energy", "Table V: energy-term ablation", ENERGY)):
         present = [p for p in group if p in presets]
         if len(present) >= 2:
             rows = [[p, _cell(summarise([r for r in static if r["preset"] == p]))] for p in present]
-            parts.append(_write(out, name, title, ["preset", "SR / SPL"], rows, note))
+            parts.append(write_table(out, name, title, ["preset", "SR / SPL"], rows, note))
     header = ["preset"] + [f"{s} (ms)" for s in STAGES] + ["total (ms)"]
     rows = []
     for p in presets:
@@ -147,7 +170,7 @@ def write_reports(records: list[dict], out: Path) -> str:
             means.append(float(np.mean(values)) if values else None)
         total = sum(m for m in means if m is not None)
         rows.append([p] + [f"{m:.2f}" if m is not None else "–" for m in means] + [f"{total:.2f}"])
-    parts.append(_write(out, "table6_latency", "Table VI: mean per-cycle latency by stage", header, rows,
+    parts.append(write_table(out, "table6_latency", "Table VI: mean per-cycle latency by stage", header, rows,
                         "Wall time per control cycle on this machine, rendering excluded."))
     dynamic = [r for r in records if people_of(r) == DYNAMIC_PEOPLE]
     if dynamic:
@@ -156,7 +179,7 @@ def write_reports(records: list[dict], out: Path) -> str:
             static_rows = [r for r in static if r["preset"] == p and r["level"] == "medium"]
             rows.append([p, _cell(summarise(static_rows)),
                          _cell(summarise([r for r in dynamic if r["preset"] == p and r["level"] == "medium"]))])
-        parts.append(_write(out, "table7_dynamic", "Table VII: static vs dynamic obstacles (10–20 m)",
+        parts.append(write_table(out, "table7_dynamic", "Table VII: static vs dynamic obstacles (10–20 m)",
                             ["preset", "static", f"dynamic ({DYNAMIC_PEOPLE} people)"], rows, note))
     medium = [r for r in records if r["level"] == "medium" and not r["lighting_shift"]]
     densities = sorted({people_of(r) for r in medium})
@@ -171,21 +194,24 @@ def write_reports(records: list[dict], out: Path) -> str:
                 cells.append(f"{_cell(summarise(group))}; {collided} collisions ({person} with people)" if group
                              else "–")
             rows.append([p] + cells)
-        parts.append(_write(out, "table7_density", "SR and collisions against crowd density (10–20 m)",
+        parts.append(write_table(out, "table7_density", "SR and collisions against crowd density (10–20 m)",
                             ["preset"] + [f"{n} people" for n in densities], rows,
                             note + " Collisions: episodes that ended in one (with a person: the robot drove into "
                             "one, or one walked into the robot while it stood or moved away)."))
     header, rows = failure_table(records)
     if rows:
-        parts.append(_write(out, "failures", "How the episodes failed (egonav.bench.attribution)", header, rows,
+        parts.append(write_table(out, "failures", "How the episodes failed (egonav.bench.attribution)", header, rows,
                             "Episodes per configuration and level: successes, then failures by cause "
                             "(docs/benchmark.md defines each)."))
     header, rows = localization_table(records)
     if rows:
-        parts.append(_write(out, "localization", "Localization per configuration", header, rows,
+        parts.append(write_table(out, "localization", "Localization per configuration", header, rows,
                             "Episodes that ended with localization lost; recoveries started and those that "
                             "relocalized; mean |m − m_true| over tracking cycles, m_true the node of Γ nearest to "
                             "the true position."))
+    if lost:
+        parts.append("\n".join([f"### Lost episodes ({len(lost)}, not counted above; --resume runs them again)", ""]
+                               + [f"- {row_name(r)}, {r['level']}, seed {r['seed']}: {r['lost']}" for r in lost]) + "\n")
     text = "\n".join(parts)
     (out / "tables.md").write_text(text)
     return text

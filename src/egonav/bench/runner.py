@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import json
 import math
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable
@@ -23,9 +22,10 @@ import numpy as np
 
 from egonav.agent import EgoNavAgent
 from egonav.bench.attribution import attribute_failure
+from egonav.bench.executors import Executor, LocalExecutor, init_worker
 from egonav.bench.metrics import is_success, spl
 from egonav.bench.oracles import ORACLES, LocalizationOracle, Truth, WaypointOracle
-from egonav.bench.report import people_of
+from egonav.bench.report import episode_key
 from egonav.bench.world import MAP_SOURCES, World, load_world
 from egonav.config import AgentConfig, ResolvedConfig, config_digest, resolve_config
 from egonav.observation import Observation
@@ -40,8 +40,8 @@ from egonav.trace import STAGES, Phase, StepTrace
 from egonav.vpr import vpr_overrides
 from egonav.vpr.base import DescriptorBackend
 
-__all__ = ["EpisodeRun", "EpisodeSpec", "RunOptions", "episode_key", "episode_specs", "read_results", "run_benchmark", "run_episode",
-           "simulate"]
+__all__ = ["EpisodeRun", "EpisodeSpec", "RunOptions", "episode_key", "episode_seeds", "episode_specs", "lost_record",
+           "read_results", "run_benchmark", "run_episode", "simulate"]
 
 SCENE_SETS = {"eval": EVAL_SCENES, "tuning": TUNING_SCENES}
 """Where episodes are drawn: the published evaluation scenes, or the held-out scenes to tune parameters on."""
@@ -104,26 +104,36 @@ class RunOptions:
         vpr_overrides(self.vpr)  # and so does an unknown descriptor backend
 
 
-def episode_specs(presets: list[str | None], levels: list[str], episodes: int, seeds: list[int] | None = None,
-                  config_file: str | Path | None = None) -> list[EpisodeSpec]:
-    """Every (configuration, level, seed) of a benchmark: each preset (None: the file's own base) with the
-    configuration file on top, the first ``episodes`` seeds of ``seeds`` (default: the published list)."""
+def episode_seeds(levels: list[str], episodes: int, seeds: list[int] | None = None) -> list[tuple[str, int]]:
+    """(level, seed) of every episode a configuration runs: the first ``episodes`` seeds of ``seeds`` (default: the
+    published list) at each level."""
     from egonav.sim.episodes import LEVELS, PUBLISHED_SEEDS
 
-    if not presets or not levels:
-        raise ValueError("a benchmark needs at least one preset (or --config) and one level")
+    if not levels:
+        raise ValueError("a benchmark needs at least one level")
     for level in levels:
         if level not in LEVELS:
             raise ValueError(f"unknown level {level!r}; allowed: {', '.join(LEVELS)}")
     if seeds is not None and len(set(seeds)) != len(seeds):
         raise ValueError(f"duplicate episode seeds in {seeds}")
-    if len(set(presets)) != len(presets) or len(set(levels)) != len(levels):
-        raise ValueError("each preset and level may be given once")
+    if len(set(levels)) != len(levels):
+        raise ValueError("each level may be given once")
+    return [(level, seed) for level in levels for seed in (seeds or list(PUBLISHED_SEEDS[level]))[:episodes]]
+
+
+def episode_specs(presets: list[str | None], levels: list[str], episodes: int, seeds: list[int] | None = None,
+                  config_file: str | Path | None = None) -> list[EpisodeSpec]:
+    """Every (configuration, level, seed) of a benchmark: each preset (None: the file's own base) with the
+    configuration file on top, at :func:`episode_seeds`."""
+    if not presets:
+        raise ValueError("a benchmark needs at least one preset (or --config)")
+    if len(set(presets)) != len(presets):
+        raise ValueError("each preset may be given once")
+    episodes_of_each = episode_seeds(levels, episodes, seeds)
     specs = []
     for name in presets:
         resolved = resolve_config(name, config_file)
-        specs += [EpisodeSpec(resolved.name, level, seed, resolved.config)
-                  for level in levels for seed in (seeds or list(PUBLISHED_SEEDS[level]))[:episodes]]
+        specs += [EpisodeSpec(resolved.name, level, seed, resolved.config) for level, seed in episodes_of_each]
     return specs
 
 
@@ -132,17 +142,6 @@ def _option_fields(options: RunOptions) -> dict:
     return {"oracle": options.oracle, "predictor": options.predictor, "vpr": options.vpr, "dynamic": options.dynamic,
             "people": options.people, "lighting_shift": options.lighting_shift, "camera_effects": options.camera_effects,
             "odometry_noise": options.odometry_noise, "scenes": options.scenes, "map_source": options.map_source}
-
-
-def episode_key(record: dict) -> tuple:
-    """What makes two records the same episode (``config_hash`` is None in records written before it was kept;
-    records written before the simulator had odometry ran without it, before ``--vpr`` with the default, and before
-    ``--people`` with two people when dynamic)."""
-    return (record["preset"], record.get("config_hash"), record.get("oracle"), record["predictor"],
-            record.get("vpr", "default"), record["level"],
-            record["seed"], record["dynamic"], record["lighting_shift"], record.get("camera_effects", False),
-            record.get("odometry_noise"), record.get("scenes", "eval"), record.get("map_source", "collected"),
-            people_of(record))
 
 
 _WORLDS: dict[tuple, World] = {}
@@ -314,31 +313,25 @@ def read_results(path: Path) -> list[dict]:
     return records
 
 
-def _worker(args: tuple[EpisodeSpec, RunOptions]) -> dict:
-    spec, options = args
-    return run_episode(spec, options)
-
-
-def _init_worker(threads: int) -> None:
-    """A benchmark process: headless rendering, ``threads`` inference threads (OpenMP too, before torch loads)."""
-    from egonav.runtime import set_threads
-
-    os.environ.setdefault("MUJOCO_GL", "egl")
-    os.environ["OMP_NUM_THREADS"] = str(threads)
-    set_threads(threads)
+def lost_record(spec: EpisodeSpec, options: RunOptions, reason: str) -> dict:
+    """The record of an episode that no worker finished: its key fields and ``lost`` (why). Tables leave it out and
+    ``--resume`` runs the episode again."""
+    return {"preset": spec.preset, "config_hash": spec.resolved(options).digest, **_option_fields(options),
+            "level": spec.level, "seed": spec.seed, "lost": reason}
 
 
 def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path, *, workers: int = 1,
-                  threads: int = 1, resume: bool = False, progress: bool = True, viewer=None) -> list[dict]:
-    """Run every episode not yet in ``out_file`` (with ``resume``), appending each result as it finishes;
-    ``workers`` processes of ``threads`` inference threads each (this process, which builds every
-    configuration once to check it and runs the episodes itself when ``workers`` is 1, takes the same).
-    ``viewer`` (see :func:`simulate`) shows a run of one episode, in this process."""
+                  threads: int = 1, resume: bool = False, progress: bool = True, viewer=None,
+                  executor: Executor | None = None) -> list[dict]:
+    """Run every episode not yet in ``out_file`` (with ``resume``; lost episodes count as not yet run) on
+    ``executor`` (default: ``workers`` local processes of ``threads`` inference threads each), appending each result
+    as it comes back; this process is the only writer. It builds every configuration once first, to check it, with
+    ``threads`` threads. ``viewer`` (see :func:`simulate`) shows a run of one episode, in this process."""
     if viewer is not None and len(specs) != 1:
         raise ValueError(f"the viewer shows one episode; this run has {len(specs)} (choose one preset, one level "
                          "and --episodes 1 or one --seeds value)")
     out_file.parent.mkdir(parents=True, exist_ok=True)
-    done = {episode_key(r) for r in read_results(out_file)} if resume else set()
+    done = {episode_key(r) for r in read_results(out_file) if "lost" not in r} if resume else set()
     if not resume and out_file.exists():
         raise FileExistsError(f"{out_file} exists: pass --resume to continue it, or choose another --out")
     todo, configs = [], {}
@@ -349,9 +342,11 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
         if key not in done:
             todo.append(spec)
             configs[resolved.digest] = resolved.config
-    _init_worker(threads)
+    init_worker(threads)
     for config in configs.values():  # a backend that cannot be built fails here, before any worker starts
         process_agent(config, options.robot, options.oracle)
+    if viewer is not None or executor is None:
+        executor = LocalExecutor(1 if viewer is not None else workers, threads)
     results: list[dict] = []
     from tqdm import tqdm
 
@@ -366,19 +361,18 @@ def run_benchmark(specs: list[EpisodeSpec], options: RunOptions, out_file: Path,
         f.flush()
         os.fsync(f.fileno())
         results.append(record)
-        bar.set_postfix_str(f"SR {np.mean([r['success'] for r in results]):.2f} "
-                            f"SPL {np.mean([r['spl'] for r in results]):.2f}")
+        finished = [r for r in results if "lost" not in r]
+        lost = len(results) - len(finished)
+        bar.set_postfix_str((f"SR {np.mean([r['success'] for r in finished]):.2f} "
+                             f"SPL {np.mean([r['spl'] for r in finished]):.2f}" if finished else "")
+                            + (f" lost {lost}" if lost else ""))
         bar.update(1)
 
+    task = run_episode if viewer is None else lambda spec, opts: simulate(spec, opts, viewer=viewer).record
     try:
-        if workers <= 1 or viewer is not None:
-            for spec in todo:
-                store(simulate(spec, options, viewer=viewer).record)
-        else:
-            ctx = mp.get_context("spawn")
-            with ctx.Pool(workers, initializer=_init_worker, initargs=(threads,)) as pool:
-                for record in pool.imap_unordered(_worker, [(s, options) for s in todo]):
-                    store(record)
+        for outcome in executor.run(task, todo, options):
+            store(outcome.record if outcome.record is not None
+                  else lost_record(todo[outcome.index], options, outcome.lost or "lost"))
     finally:
         for f in sink:
             f.close()

@@ -6,7 +6,7 @@ import click
 
 from egonav import __version__
 from egonav.cli._common import EgonavGroup
-from egonav.cli.bench import bench, demo, navigate, report
+from egonav.cli.bench import bench, demo, navigate, report, sweep
 from egonav.cli.config import config_group
 from egonav.cli.maps import map_group, vpr_group
 from egonav.cli.models import dataset_group, evaluate_group, export_group, segment, train_group
@@ -23,6 +23,6 @@ def main() -> None:
     """egonav: image-goal navigation on a topological map."""
 
 
-for command in (map_group, vpr_group, segment, dataset_group, train_group, evaluate_group, export_group, bench,
+for command in (map_group, vpr_group, segment, dataset_group, train_group, evaluate_group, export_group, bench, sweep,
                 report, demo, navigate, config_group, sim_group):
     main.add_command(command)
