@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	$(VENV)/bin/pip install --quiet --upgrade pip
 	# torch is an optional extra; 2.13.0 has a CPU build on the test machines' disk.
 	$(VENV)/bin/pip install --quiet "torch==2.13.0"
-	$(VENV)/bin/pip install --quiet -e ".[torch,onnx,sim,viz,ros,rerun,dev]"
+	$(VENV)/bin/pip install --quiet -e ".[torch,onnx,sim,viz,ros,rerun,ray,dev]"
 	touch $(STAMP)
 
 venv: $(STAMP)

@@ -58,7 +58,10 @@ def parse_axis(text: str) -> GridAxis:
     for raw in (v.strip() for v in values.split(",")):
         if not raw:
             raise ValueError(f"grid axis {key}: an empty value in {values!r}")
-        value = yaml.safe_load(raw)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError:
+            raise ValueError(f"grid axis {key}: cannot read the value {raw!r} (values are separated by commas)") from None
         if isinstance(value, (list, dict)) or value is None:
             raise ValueError(f"grid axis {key}: expected a number, a boolean or a name, got {raw!r}")
         parsed.append(value)
