@@ -112,19 +112,28 @@ def local_ray():
     ray.shutdown()
 
 
-def test_ray_retries_an_episode_whose_worker_was_killed(local_ray, tmp_path):
+@pytest.fixture(params=["local", "ray"])
+def two_workers(request):
+    """Two workers of each executor (Ray: on the module's local instance)."""
+    if request.param == "ray":
+        request.getfixturevalue("local_ray")
+        return RayExecutor(workers=2)
+    return LocalExecutor(workers=2)
+
+
+def test_an_episode_whose_worker_was_killed_runs_again_on_a_new_worker(two_workers, tmp_path):
     task = functools.partial(_die_once, marker_dir=str(tmp_path), victim=4)
-    outcomes = list(RayExecutor(workers=2).run(task, [1, 4, 7], 10))
+    outcomes = list(two_workers.run(task, [1, 4, 7], 10))
     assert sorted((o.index, o.record["value"]) for o in outcomes) == [(0, 12), (1, 18), (2, 24)]
     assert (tmp_path / "died-4").exists()  # the first worker that ran spec 4 did die
     assert all(o.lost is None for o in outcomes)
 
 
-def test_ray_gives_an_episode_up_as_lost_after_its_second_worker_dies(local_ray):
+def test_an_episode_is_given_up_as_lost_after_its_second_worker_dies(two_workers):
     task = functools.partial(_always_die, victim=4)
-    outcomes = sorted(RayExecutor(workers=2).run(task, [1, 4, 7], 0), key=lambda o: o.index)
+    outcomes = sorted(two_workers.run(task, [1, 4, 7], 0), key=lambda o: o.index)
     assert [o.record for o in outcomes] == [{"spec": 1, "value": 2}, None, {"spec": 7, "value": 14}]
-    assert outcomes[1].lost.startswith("its worker died 2 times")
+    assert outcomes[1].lost.startswith("its worker died 2 times (last: ")
 
 
 def test_ray_and_local_give_the_same_records_with_a_worker_killed_mid_episode(local_ray, tmp_path):

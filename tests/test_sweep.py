@@ -10,8 +10,8 @@ import time
 import pytest
 from click.testing import CliRunner
 
-from egonav.bench.sweep import (GridAxis, parse_axis, ranking, read_manifest, save_sweep_plot, sweep_manifest,
-                                sweep_points, write_manifest)
+from egonav.bench import sweep as sweeps
+from egonav.bench.sweep import GridAxis, parse_axis, sweep_manifest, sweep_points
 from egonav.cli import main
 from egonav.config import resolve_config
 from egonav.params import ConfigError
@@ -88,11 +88,11 @@ def _manifest():
 def test_the_ranking_orders_points_by_sr_then_spl_with_wilson_intervals():
     manifest, (low, high) = _manifest()
     records = _records(low.id, [True, False], 0.9) + _records(high.id, [True, False], 0.5)
-    header, rows = ranking(records + [{"preset": high.id, "lost": "its worker died 2 times"}], manifest)
+    header, rows = sweeps.ranking(records + [{"preset": high.id, "lost": "its worker died 2 times"}], manifest)
     assert header == ["rank", "point", "refinement.consistency_gamma", "n", "SR % [95 %]", "SPL %"]
     assert rows[0] == ["1", low.id, "0.1", "2", "50.0 [9–91]", "45.0"]  # same SR: the higher SPL first
     assert rows[1][:4] == ["2", high.id, "0.2", "2"]  # the lost episode is not counted
-    _, rows = ranking(records + _records(high.id, [True, True], 0.5), manifest)
+    _, rows = sweeps.ranking(records + _records(high.id, [True, True], 0.5), manifest)
     assert rows[0][1] == high.id  # 3 of 4 beats 1 of 2
 
 
@@ -102,22 +102,22 @@ def test_the_plot_shows_sr_against_numeric_and_boolean_parameters(tmp_path):
     points = sweep_points(base, axes)
     manifest = sweep_manifest(base, axes, points, None, 0)
     records = [r for i, p in enumerate(points) for r in _records(p.id, [i % 2 == 0, True], 0.7)]
-    save_sweep_plot(records, manifest, tmp_path / "sweep.png")
+    sweeps.save_sweep_plot(records, manifest, tmp_path / "sweep.png")
     assert (tmp_path / "sweep.png").read_bytes()[:4] == b"\x89PNG"
 
 
 def test_the_manifest_is_kept_and_a_resume_of_another_sweep_is_refused(tmp_path):
     manifest, _ = _manifest()
-    write_manifest(tmp_path, manifest, resume=False)
-    assert read_manifest(tmp_path) == json.loads(json.dumps(manifest))
-    write_manifest(tmp_path, manifest, resume=True)  # the same sweep: continued
+    sweeps.write_manifest(tmp_path, manifest, resume=False)
+    assert sweeps.read_manifest(tmp_path) == json.loads(json.dumps(manifest))
+    sweeps.write_manifest(tmp_path, manifest, resume=True)  # the same sweep: continued
     with pytest.raises(FileExistsError, match="--resume"):
-        write_manifest(tmp_path, manifest, resume=False)
+        sweeps.write_manifest(tmp_path, manifest, resume=False)
     with pytest.raises(ValueError, match="describes another sweep"):
-        write_manifest(tmp_path, {**manifest, "seed": 1}, resume=True)
+        sweeps.write_manifest(tmp_path, {**manifest, "seed": 1}, resume=True)
     (tmp_path / "sweep.json").write_text("{")
     with pytest.raises(ValueError, match="is not a sweep manifest"):
-        read_manifest(tmp_path)
+        sweeps.read_manifest(tmp_path)
 
 
 SWEEP = ["sweep", "--base", "placenav", "--grid", "localization.window_ahead_nodes=2,3", "--levels", "short",
@@ -146,7 +146,7 @@ def test_a_sweep_killed_mid_run_resumes_and_reports_its_points(tmp_path):
     lines = results.read_text().splitlines()
     assert lines[:len(written)] == written  # nothing written is lost
     records = [json.loads(line) for line in lines]
-    manifest = read_manifest(out)
+    manifest = sweeps.read_manifest(out)
     assert sorted((r["preset"], r["seed"]) for r in records) == sorted(
         (p["id"], s) for p in manifest["points"] for s in (0, 3))
     assert "points ranked by SR" in resumed.output and (out / "sweep.png").exists()

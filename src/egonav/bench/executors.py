@@ -5,9 +5,9 @@ An executor runs a task, ``task(spec, options) -> record``, on every episode spe
 the only writer of the results file. Every worker is one long-lived process that keeps the agents and
 worlds it built (weights loaded once) for all its episodes.
 
-With Ray, an episode whose worker dies (killed, out of memory, its node lost) is run again once on a new
-worker; when that one dies too, the episode comes back lost, with the reason, and the run goes on. An
-exception raised by an episode itself (a bug, a bad configuration) ends the run, as it does locally.
+An episode whose worker dies (killed, out of memory, its Ray node lost) runs again once on a new worker;
+when that one dies too, the episode comes back lost, with the reason, and the run goes on. An exception
+raised by an episode itself (a bug, a bad configuration) ends the run.
 """
 
 from __future__ import annotations
@@ -16,11 +16,13 @@ import multiprocessing as mp
 import os
 from collections import deque
 from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 __all__ = ["EXECUTORS", "MAX_ATTEMPTS", "EpisodeTask", "Executor", "LocalExecutor", "Outcome", "RayExecutor",
-           "init_worker", "make_executor"]
+           "WorkerLost", "init_worker", "make_executor"]
 
 EXECUTORS = ("local", "ray")
 MAX_ATTEMPTS = 2
@@ -58,14 +60,87 @@ def init_worker(threads: int) -> None:
     set_threads(threads)
 
 
-def _run_indexed(job: tuple[int, EpisodeTask, Any, Any]) -> tuple[int, dict]:
-    index, task, spec, options = job
-    return index, task(spec, options)
+class WorkerLost(Exception):
+    """The worker running an episode died before it returned."""
+
+
+class _Workers(Protocol):
+    """How an executor starts workers, hands one an episode and collects what comes back."""
+
+    def start(self) -> Any: ...
+
+    def submit(self, worker: Any, spec: Any) -> Any: ...
+
+    def first_done(self, pending: list) -> Any: ...
+
+    def result(self, future: Any) -> dict: ...  # raises WorkerLost
+
+    def stop(self, worker: Any) -> None: ...
+
+
+def _run_on(workers: _Workers, count: int, specs: Sequence[Any]) -> Iterator[Outcome]:
+    """Run every spec on ``count`` workers, one episode each at a time; an episode whose worker died runs again on a
+    new worker, up to :data:`MAX_ATTEMPTS` starts, and then comes back lost."""
+    idle = [workers.start() for _ in range(count)]
+    waiting, attempts = deque(range(len(specs))), [0] * len(specs)
+    running: dict[Any, tuple[int, Any]] = {}
+    try:
+        while waiting or running:
+            while idle and waiting:
+                index, worker = waiting.popleft(), idle.pop()
+                attempts[index] += 1
+                running[workers.submit(worker, specs[index])] = (index, worker)
+            done = workers.first_done(list(running))
+            index, worker = running.pop(done)
+            try:
+                record = workers.result(done)
+            except WorkerLost as err:
+                workers.stop(worker)
+                idle.append(workers.start())
+                if attempts[index] < MAX_ATTEMPTS:
+                    waiting.appendleft(index)
+                else:
+                    yield Outcome(index, None, f"its worker died {attempts[index]} times (last: {err})")
+                continue
+            idle.append(worker)
+            yield Outcome(index, record)
+    finally:
+        for worker in idle + [w for _, w in running.values()]:
+            workers.stop(worker)
+
+
+@dataclass(frozen=True)
+class _LocalProcesses:
+    """Spawned worker processes, each a one-process pool (so that a death names its episode)."""
+
+    task: EpisodeTask
+    options: Any
+    threads: int
+
+    def start(self) -> ProcessPoolExecutor:
+        return ProcessPoolExecutor(1, mp_context=mp.get_context("spawn"), initializer=init_worker,
+                                   initargs=(self.threads,))
+
+    def submit(self, worker: ProcessPoolExecutor, spec: Any) -> Future:
+        return worker.submit(self.task, spec, self.options)
+
+    def first_done(self, pending: list) -> Future:
+        done, _ = wait(pending, return_when=FIRST_COMPLETED)
+        return next(f for f in pending if f in done)
+
+    def result(self, future: Future) -> dict:
+        try:
+            return future.result()
+        except BrokenProcessPool as err:
+            raise WorkerLost(str(err) or "the worker process ended") from None
+
+    def stop(self, worker: ProcessPoolExecutor) -> None:
+        worker.shutdown(wait=False, cancel_futures=True)
 
 
 @dataclass(frozen=True)
 class LocalExecutor:
-    """``workers`` spawned processes of ``threads`` inference threads each; one worker runs in this process."""
+    """``workers`` spawned processes of ``threads`` inference threads each (one worker: this process itself)."""
 
     workers: int = 1
     threads: int = 1
@@ -76,9 +151,7 @@ class LocalExecutor:
             for index, spec in enumerate(specs):
                 yield Outcome(index, task(spec, options))
             return
-        with mp.get_context("spawn").Pool(self.workers, initializer=init_worker, initargs=(self.threads,)) as pool:
-            for index, record in pool.imap_unordered(_run_indexed, [(i, task, s, options) for i, s in enumerate(specs)]):
-                yield Outcome(index, record)
+        yield from _run_on(_LocalProcesses(task, options, self.threads), self.workers, specs)
 
 
 def _import_ray():
@@ -99,8 +172,37 @@ class EpisodeWorker:
     def run(self, spec: Any, options: Any) -> dict:
         return self._task(spec, options)
 
-    def pid(self) -> int:
-        return os.getpid()
+
+@dataclass(frozen=True)
+class _RayActors:
+    """Ray actors of ``threads`` CPUs each, with the options put in the object store once."""
+
+    ray: Any
+    task: EpisodeTask
+    options: Any
+    threads: int
+
+    def start(self) -> Any:
+        actor = self.ray.remote(EpisodeWorker).options(
+            num_cpus=self.threads, max_restarts=0, max_task_retries=0,
+            runtime_env={"env_vars": worker_environment(self.threads)})
+        return actor.remote(self.task, self.threads)
+
+    def submit(self, worker: Any, spec: Any) -> Any:
+        return worker.run.remote(spec, self.options)
+
+    def first_done(self, pending: list) -> Any:
+        [done], _ = self.ray.wait(pending, num_returns=1)
+        return done
+
+    def result(self, future: Any) -> dict:
+        try:
+            return self.ray.get(future)
+        except (self.ray.exceptions.RayActorError, self.ray.exceptions.WorkerCrashedError) as err:
+            raise WorkerLost(str(err).strip().splitlines()[0][:200]) from None
+
+    def stop(self, worker: Any) -> None:
+        self.ray.kill(worker)
 
 
 @dataclass(frozen=True)
@@ -119,36 +221,9 @@ class RayExecutor:
         if started_here:
             ray.init(address=self.address, num_cpus=None if self.address else self.workers * self.threads,
                      include_dashboard=False, logging_level="WARNING")
-        worker_class = ray.remote(EpisodeWorker).options(
-            num_cpus=self.threads, max_restarts=0, max_task_retries=0,
-            runtime_env={"env_vars": worker_environment(self.threads)})
-        shared_options = ray.put(options)
-        idle = [worker_class.remote(task, self.threads) for _ in range(self.workers)]
-        waiting, attempts = deque(range(len(specs))), [0] * len(specs)
-        running: dict[Any, tuple[int, Any]] = {}
         try:
-            while waiting or running:
-                while idle and waiting:
-                    index, worker = waiting.popleft(), idle.pop()
-                    attempts[index] += 1
-                    running[worker.run.remote(specs[index], shared_options)] = (index, worker)
-                [done], _ = ray.wait(list(running), num_returns=1)
-                index, worker = running.pop(done)
-                try:
-                    record = ray.get(done)
-                except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError) as err:
-                    idle.append(worker_class.remote(task, self.threads))
-                    if attempts[index] < MAX_ATTEMPTS:
-                        waiting.appendleft(index)
-                    else:
-                        yield Outcome(index, None, f"its worker died {attempts[index]} times "
-                                                   f"(last: {str(err).strip().splitlines()[0][:200]})")
-                    continue
-                idle.append(worker)
-                yield Outcome(index, record)
+            yield from _run_on(_RayActors(ray, task, ray.put(options), self.threads), self.workers, specs)
         finally:
-            for worker in idle + [w for _, w in running.values()]:
-                ray.kill(worker)
             if started_here:
                 ray.shutdown()
 
