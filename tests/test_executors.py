@@ -145,3 +145,16 @@ def test_ray_and_local_give_the_same_records_with_a_worker_killed_mid_episode(lo
     assert (tmp_path / "died-3").exists()
     assert _without_timing([o.record for o in outcomes]) == _without_timing(local)
     json.dumps([o.record for o in outcomes])  # records cross the cluster as they are written: JSON
+
+
+def test_bench_runs_on_ray_from_the_command_line(local_ray, tmp_path):
+    from click.testing import CliRunner
+
+    from egonav.cli import main
+
+    result = CliRunner().invoke(main, ["bench", "--presets", "placenav", "--levels", "short", "--seeds", "3",
+                                       "--episodes", "1", "--executor", "ray", "--workers", "1", "--out", str(tmp_path)])
+    assert result.exit_code == 0, result.output
+    [record] = read_results(tmp_path / "results.jsonl")
+    assert (record["preset"], record["seed"], record["scene"]) == ("placenav", 3, "bedroom-0")
+    assert local_ray.is_initialized()  # a cluster the run joined is left running

@@ -6,11 +6,12 @@ import click
 
 from egonav import __version__
 from egonav.cli._common import EgonavGroup
-from egonav.cli.bench import bench, demo, navigate, report, sweep
+from egonav.cli.bench import bench, demo, navigate, report
 from egonav.cli.config import config_group
 from egonav.cli.maps import map_group, vpr_group
 from egonav.cli.models import dataset_group, evaluate_group, export_group, segment, train_group
 from egonav.cli.sim import sim_group
+from egonav.cli.sweep import sweep
 from egonav.cli.vint_models import train_vint_command  # noqa: F401 (registers the ViNT and NoMaD commands)
 from egonav.cli.vpr_models import dataset_export_vpr  # noqa: F401 (registers the vpr-sim commands on their groups)
 
