@@ -136,7 +136,7 @@ def test_an_episode_is_given_up_as_lost_after_its_second_worker_dies(two_workers
     assert outcomes[1].lost.startswith("its worker died 2 times (last: ")
 
 
-def test_ray_and_local_give_the_same_records_with_a_worker_killed_mid_episode(local_ray, tmp_path):
+def test_ray_and_local_give_the_same_records_with_a_worker_killed_mid_episode_and_across_a_resume(local_ray, tmp_path):
     options = RunOptions(cache_dir=str(tmp_path / "cache"))
     specs = [EpisodeSpec("placenav", "short", seed) for seed in (0, 3)]  # one scene, quick episodes
     local = run_benchmark(specs, options, tmp_path / "local.jsonl", progress=False)
@@ -145,6 +145,11 @@ def test_ray_and_local_give_the_same_records_with_a_worker_killed_mid_episode(lo
     assert (tmp_path / "died-3").exists()
     assert _without_timing([o.record for o in outcomes]) == _without_timing(local)
     json.dumps([o.record for o in outcomes])  # records cross the cluster as they are written: JSON
+    mixed = tmp_path / "mixed.jsonl"  # a run begun locally (seed 0 done) and resumed on Ray
+    mixed.write_text((tmp_path / "local.jsonl").read_text().splitlines()[0] + "\n")
+    resumed = run_benchmark(specs, options, mixed, progress=False, resume=True, executor=RayExecutor(workers=2))
+    assert [r["seed"] for r in resumed] == [3]
+    assert _without_timing(read_results(mixed)) == _without_timing(local)
 
 
 def test_bench_runs_on_ray_from_the_command_line(local_ray, tmp_path):
