@@ -115,9 +115,10 @@ def test_the_manifest_is_kept_and_a_resume_of_another_sweep_is_refused(tmp_path)
         sweeps.write_manifest(tmp_path, manifest, resume=False)
     with pytest.raises(ValueError, match="describes another sweep"):
         sweeps.write_manifest(tmp_path, {**manifest, "seed": 1}, resume=True)
-    (tmp_path / "sweep.json").write_text("{")
-    with pytest.raises(ValueError, match="is not a sweep manifest"):
-        sweeps.read_manifest(tmp_path)
+    for broken in ("{", '{"axes": {}}', '{"axes": {}, "points": [{"id": "x"}]}'):
+        (tmp_path / "sweep.json").write_text(broken)
+        with pytest.raises(ValueError, match="is not a sweep manifest"):
+            sweeps.read_manifest(tmp_path)
 
 
 SWEEP = ["sweep", "--base", "placenav", "--grid", "localization.window_ahead_nodes=2,3", "--levels", "short",

@@ -127,9 +127,12 @@ def read_manifest(run_dir: Path) -> dict | None:
         return None
     try:
         manifest = json.loads(path.read_text())
-        _ = [(p["id"], p["values"]) for p in manifest["points"]], manifest["axes"]
-    except (json.JSONDecodeError, KeyError, TypeError) as err:
+    except json.JSONDecodeError as err:
         raise ValueError(f"{path} is not a sweep manifest: {err}") from None
+    points = manifest.get("points") if isinstance(manifest, dict) else None
+    if not isinstance(manifest, dict) or not isinstance(manifest.get("axes"), dict) or not isinstance(points, list) \
+            or not all(isinstance(p, dict) and {"id", "values"} <= p.keys() for p in points):
+        raise ValueError(f"{path} is not a sweep manifest: expected 'axes' and 'points' with an id and values each")
     return manifest
 
 
