@@ -154,7 +154,7 @@ def write_reports(records: list[dict], out: Path) -> str:
                 for p in presets]
         name = "table2_main" + ("_lighting_shift" if shift else "")
         parts.append(write_table(out, name, "Table II: presets × distance" + (" (lighting shift)" if shift else ""),
-                            header, rows, note))
+                                 header, rows, note))
     for name, title, group in (("table4_progressive", "Table IV: progressive ablation", PROGRESSIVE),
                                ("table5_energy", "Table V: energy-term ablation", ENERGY)):
         present = [p for p in group if p in presets]
@@ -171,7 +171,7 @@ def write_reports(records: list[dict], out: Path) -> str:
         total = sum(m for m in means if m is not None)
         rows.append([p] + [f"{m:.2f}" if m is not None else "–" for m in means] + [f"{total:.2f}"])
     parts.append(write_table(out, "table6_latency", "Table VI: mean per-cycle latency by stage", header, rows,
-                        "Wall time per control cycle on this machine, rendering excluded."))
+                             "Wall time per control cycle on this machine, rendering excluded."))
     dynamic = [r for r in records if people_of(r) == DYNAMIC_PEOPLE]
     if dynamic:
         rows = []
@@ -180,7 +180,7 @@ def write_reports(records: list[dict], out: Path) -> str:
             rows.append([p, _cell(summarise(static_rows)),
                          _cell(summarise([r for r in dynamic if r["preset"] == p and r["level"] == "medium"]))])
         parts.append(write_table(out, "table7_dynamic", "Table VII: static vs dynamic obstacles (10–20 m)",
-                            ["preset", "static", f"dynamic ({DYNAMIC_PEOPLE} people)"], rows, note))
+                                 ["preset", "static", f"dynamic ({DYNAMIC_PEOPLE} people)"], rows, note))
     medium = [r for r in records if r["level"] == "medium" and not r["lighting_shift"]]
     densities = sorted({people_of(r) for r in medium})
     if len([n for n in densities if n > 0]) >= 2:
@@ -195,23 +195,24 @@ def write_reports(records: list[dict], out: Path) -> str:
                              else "–")
             rows.append([p] + cells)
         parts.append(write_table(out, "table7_density", "SR and collisions against crowd density (10–20 m)",
-                            ["preset"] + [f"{n} people" for n in densities], rows,
-                            note + " Collisions: episodes that ended in one (with a person: the robot drove into "
-                            "one, or one walked into the robot while it stood or moved away)."))
+                                 ["preset"] + [f"{n} people" for n in densities], rows,
+                                 note + " Collisions: episodes that ended in one (with a person: the robot drove into "
+                                 "one, or one walked into the robot while it stood or moved away)."))
     header, rows = failure_table(records)
     if rows:
         parts.append(write_table(out, "failures", "How the episodes failed (egonav.bench.attribution)", header, rows,
-                            "Episodes per configuration and level: successes, then failures by cause "
-                            "(docs/benchmark.md defines each)."))
+                                 "Episodes per configuration and level: successes, then failures by cause "
+                                 "(docs/benchmark.md defines each)."))
     header, rows = localization_table(records)
     if rows:
         parts.append(write_table(out, "localization", "Localization per configuration", header, rows,
-                            "Episodes that ended with localization lost; recoveries started and those that "
-                            "relocalized; mean |m − m_true| over tracking cycles, m_true the node of Γ nearest to "
-                            "the true position."))
+                                 "Episodes that ended with localization lost; recoveries started and those that "
+                                 "relocalized; mean |m − m_true| over tracking cycles, m_true the node of Γ nearest "
+                                 "to the true position."))
     if lost:
-        parts.append("\n".join([f"### Lost episodes ({len(lost)}, not counted above; --resume runs them again)", ""]
-                               + [f"- {row_name(r)}, {r['level']}, seed {r['seed']}: {r['lost']}" for r in lost]) + "\n")
+        listed = [f"- {row_name(r)}, {r['level']}, seed {r['seed']}: {r['lost']}" for r in lost]
+        parts.append("\n".join([f"### Lost episodes ({len(lost)}, not counted above; --resume runs them again)", "",
+                                *listed]) + "\n")
     text = "\n".join(parts)
     (out / "tables.md").write_text(text)
     return text
