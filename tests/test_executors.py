@@ -12,31 +12,14 @@ from egonav.bench.executors import LocalExecutor, Outcome, RayExecutor, make_exe
 from egonav.bench.report import write_reports
 from egonav.bench.runner import EpisodeSpec, RunOptions, read_results, run_benchmark, simulate
 
+from .executor_tasks import always_die, die_once, double
+
 TIMING = ("stage_ms", "setup_s")
 
 
 def _without_timing(records):
     return sorted(({k: v for k, v in r.items() if k not in TIMING} for r in records),
                   key=lambda r: (r["preset"], r["level"], r["seed"]))
-
-
-def _double(spec, options):
-    return {"spec": spec, "value": 2 * spec + options}
-
-
-def _die_once(spec, options, *, marker_dir, victim):
-    """Double ``spec``; the worker given ``victim`` first kills itself (a marker file says it did)."""
-    marker = Path(marker_dir) / f"died-{spec}"
-    if spec == victim and not marker.exists():
-        marker.touch()
-        os.kill(os.getpid(), signal.SIGKILL)
-    return _double(spec, options)
-
-
-def _always_die(spec, options, *, victim):
-    if spec == victim:
-        os.kill(os.getpid(), signal.SIGKILL)
-    return _double(spec, options)
 
 
 def _killed_mid_episode(spec, options, *, marker_dir, victim_seed, at_step):
@@ -65,7 +48,7 @@ def test_make_executor_names_the_executor_and_its_extra(monkeypatch):
 
 
 def test_the_local_executor_in_this_process_yields_every_outcome_by_index():
-    outcomes = list(LocalExecutor(1, 1).run(_double, [3, 5], 1))
+    outcomes = list(LocalExecutor(1, 1).run(double, [3, 5], 1))
     assert outcomes == [Outcome(0, {"spec": 3, "value": 7}), Outcome(1, {"spec": 5, "value": 11})]
 
 
@@ -122,7 +105,7 @@ def two_workers(request):
 
 
 def test_an_episode_whose_worker_was_killed_runs_again_on_a_new_worker(two_workers, tmp_path):
-    task = functools.partial(_die_once, marker_dir=str(tmp_path), victim=4)
+    task = functools.partial(die_once, marker_dir=str(tmp_path), victim=4)
     outcomes = list(two_workers.run(task, [1, 4, 7], 10))
     assert sorted((o.index, o.record["value"]) for o in outcomes) == [(0, 12), (1, 18), (2, 24)]
     assert (tmp_path / "died-4").exists()  # the first worker that ran spec 4 did die
@@ -130,14 +113,18 @@ def test_an_episode_whose_worker_was_killed_runs_again_on_a_new_worker(two_worke
 
 
 def test_an_episode_is_given_up_as_lost_after_its_second_worker_dies(two_workers):
-    task = functools.partial(_always_die, victim=4)
+    task = functools.partial(always_die, victim=4)
     outcomes = sorted(two_workers.run(task, [1, 4, 7], 0), key=lambda o: o.index)
     assert [o.record for o in outcomes] == [{"spec": 1, "value": 2}, None, {"spec": 7, "value": 14}]
     assert outcomes[1].lost.startswith("its worker died 2 times (last: ")
 
 
 def test_ray_and_local_give_the_same_records_with_a_worker_killed_mid_episode_and_across_a_resume(local_ray, tmp_path):
-    options = RunOptions(cache_dir=str(tmp_path / "cache"))
+    from click.testing import CliRunner
+
+    from egonav.cli import main
+
+    options = RunOptions(cache_dir=str(tmp_path / "cache"))  # the cache of `egonav bench --out tmp_path` too
     specs = [EpisodeSpec("placenav", "short", seed) for seed in (0, 3)]  # one scene, quick episodes
     local = run_benchmark(specs, options, tmp_path / "local.jsonl", progress=False)
     task = functools.partial(_killed_mid_episode, marker_dir=str(tmp_path), victim_seed=3, at_step=15)
@@ -145,21 +132,13 @@ def test_ray_and_local_give_the_same_records_with_a_worker_killed_mid_episode_an
     assert (tmp_path / "died-3").exists()
     assert _without_timing([o.record for o in outcomes]) == _without_timing(local)
     json.dumps([o.record for o in outcomes])  # records cross the cluster as they are written: JSON
-    mixed = tmp_path / "mixed.jsonl"  # a run begun locally (seed 0 done) and resumed on Ray
-    mixed.write_text((tmp_path / "local.jsonl").read_text().splitlines()[0] + "\n")
-    resumed = run_benchmark(specs, options, mixed, progress=False, resume=True, executor=RayExecutor(workers=2))
-    assert [r["seed"] for r in resumed] == [3]
-    assert _without_timing(read_results(mixed)) == _without_timing(local)
-
-
-def test_bench_runs_on_ray_from_the_command_line(local_ray, tmp_path):
-    from click.testing import CliRunner
-
-    from egonav.cli import main
-
-    result = CliRunner().invoke(main, ["bench", "--presets", "placenav", "--levels", "short", "--seeds", "3",
-                                       "--episodes", "1", "--executor", "ray", "--workers", "1", "--out", str(tmp_path)])
+    # a run begun locally (seed 0 done) and resumed on Ray from the command line
+    (tmp_path / "results.jsonl").write_text((tmp_path / "local.jsonl").read_text().splitlines()[0] + "\n")
+    result = CliRunner().invoke(main, ["bench", "--presets", "placenav", "--levels", "short", "--seeds", "0,3",
+                                       "--episodes", "2", "--executor", "ray", "--workers", "2", "--resume",
+                                       "--out", str(tmp_path)])
     assert result.exit_code == 0, result.output
-    [record] = read_results(tmp_path / "results.jsonl")
-    assert (record["preset"], record["seed"], record["scene"]) == ("placenav", 3, "bedroom-0")
+    records = read_results(tmp_path / "results.jsonl")
+    assert [r["seed"] for r in records] == [0, 3]  # only the missing episode ran
+    assert _without_timing(records) == _without_timing(local)
     assert local_ray.is_initialized()  # a cluster the run joined is left running
