@@ -175,18 +175,16 @@ class EpisodeWorker:
 
 @dataclass(frozen=True)
 class _RayActors:
-    """Ray actors of ``threads`` CPUs each, with the options put in the object store once."""
+    """Ray actors of ``actor_class`` (``threads`` CPUs each), with the options put in the object store once."""
 
     ray: Any
+    actor_class: Any
     task: EpisodeTask
     options: Any
     threads: int
 
     def start(self) -> Any:
-        actor = self.ray.remote(EpisodeWorker).options(
-            num_cpus=self.threads, max_restarts=0, max_task_retries=0,
-            runtime_env={"env_vars": worker_environment(self.threads)})
-        return actor.remote(self.task, self.threads)
+        return self.actor_class.remote(self.task, self.threads)
 
     def submit(self, worker: Any, spec: Any) -> Any:
         return worker.run.remote(spec, self.options)
@@ -221,8 +219,11 @@ class RayExecutor:
         if started_here:
             ray.init(address=self.address, num_cpus=None if self.address else self.workers * self.threads,
                      include_dashboard=False, logging_level="WARNING")
+        actor_class = ray.remote(EpisodeWorker).options(
+            num_cpus=self.threads, max_restarts=0, max_task_retries=0,
+            runtime_env={"env_vars": worker_environment(self.threads)})
         try:
-            yield from _run_on(_RayActors(ray, task, ray.put(options), self.threads), self.workers, specs)
+            yield from _run_on(_RayActors(ray, actor_class, task, ray.put(options), self.threads), self.workers, specs)
         finally:
             if started_here:
                 ray.shutdown()

@@ -136,15 +136,21 @@ def read_manifest(run_dir: Path) -> dict | None:
     return manifest
 
 
+def _point_summaries(records: Sequence[dict], manifest: Mapping) -> dict[str, dict]:
+    """:func:`~egonav.bench.metrics.summarise` of each point's finished episodes, for the points that have any."""
+    groups: dict[str, list[dict]] = {point["id"]: [] for point in manifest["points"]}
+    for r in records:
+        if "lost" not in r and r["preset"] in groups:
+            groups[r["preset"]].append(r)
+    return {point_id: summarise(group) for point_id, group in groups.items() if group}
+
+
 def ranking(records: Sequence[dict], manifest: Mapping) -> tuple[list[str], list[list[str]]]:
     """(header, rows): the sweep's points with results, best first by SR (ties: SPL), with SR's 95 % Wilson
     interval, SPL and each parameter's value."""
     keys = list(manifest["axes"])
-    rows = []
-    for point in manifest["points"]:
-        group = [r for r in records if r["preset"] == point["id"] and "lost" not in r]
-        if group:
-            rows.append((summarise(group), point))
+    summaries = _point_summaries(records, manifest)
+    rows = [(summaries[point["id"]], point) for point in manifest["points"] if point["id"] in summaries]
     rows.sort(key=lambda row: (-row[0]["sr"], -row[0]["spl"], row[1]["id"]))
     header = ["rank", "point", *keys, "n", "SR % [95 %]", "SPL %"]
     return header, [[str(rank), point["id"], *(str(point["values"][k]) for k in keys), str(s["n"]),
@@ -161,8 +167,7 @@ def save_sweep_plot(records: Sequence[dict], manifest: Mapping, path: Path) -> N
     import matplotlib.pyplot as plt
 
     keys = list(manifest["axes"])
-    by_point = {p["id"]: [r for r in records if r["preset"] == p["id"] and "lost" not in r]
-                for p in manifest["points"]}
+    summaries = _point_summaries(records, manifest)
     fig, panels = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 3.0), squeeze=False, sharey=True)
     for panel, key in zip(panels[0], keys):
         values = manifest["axes"][key]
@@ -171,10 +176,9 @@ def save_sweep_plot(records: Sequence[dict], manifest: Mapping, path: Path) -> N
         spread = (max(where.values()) - min(where.values()) or 1.0) * 0.02
         means: dict[float, list[float]] = {}
         for i, point in enumerate(manifest["points"]):
-            group = by_point[point["id"]]
-            if not group:
+            s = summaries.get(point["id"])
+            if s is None:
                 continue
-            s = summarise(group)
             x = where[repr(point["values"][key])]
             means.setdefault(x, []).append(s["sr"])
             jitter = spread * ((i % 5) - 2) / 2
@@ -189,7 +193,7 @@ def save_sweep_plot(records: Sequence[dict], manifest: Mapping, path: Path) -> N
     panels[0][0].set_ylabel("SR % (95 % Wilson interval)")
     panels[0][0].set_ylim(-2, 102)
     panels[0][0].legend(fontsize=7, loc="lower left")
-    n = [len(g) for g in by_point.values() if g]
+    n = [summary["n"] for summary in summaries.values()]
     fig.suptitle(f"sweep on {manifest['base']}: {len(n)} points × {math.floor(np.median(n)) if n else 0} episodes",
                  fontsize=9)
     fig.tight_layout()
