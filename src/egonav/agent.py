@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import time
 from collections.abc import Callable
 
@@ -28,6 +29,7 @@ from egonav.localization import (
     TrackStep,
     views_along,
 )
+from egonav.localization.arrival import ArrivalStep, GoalArrival
 from egonav.localization.goal import GoalMatch, find_goal_node
 from egonav.observation import Command, Observation, Odometry
 from egonav.perception import make_segmenter
@@ -50,14 +52,6 @@ from egonav.vpr.base import DescriptorBackend
 from egonav.vpr.matching import NodeDescriptors, describe_map
 
 __all__ = ["EgoNavAgent"]
-
-
-def _central_depth(depth: np.ndarray) -> float:
-    """Median valid depth of the central third of the image (m; NaN when none)."""
-    h, w = depth.shape
-    centre = depth[h // 3: 2 * h // 3, w // 3: 2 * w // 3]
-    valid = centre[np.isfinite(centre)]
-    return float(np.median(valid)) if valid.size else float("nan")
 
 
 class EgoNavAgent:
@@ -88,7 +82,9 @@ class EgoNavAgent:
         self.guard = SensorGuard(config.safety, camera, mount, config.planner.horizon_r0_m)
         self._stuck_cycles = round(config.planner.stuck_timeout_s / control_period_s)
         self._wait_limit_cycles = round(config.avoidance.wait_timeout_s / control_period_s)
-        self._arrival_limit_cycles = round(config.localization.arrival_timeout_s / control_period_s)
+        self.arrival = GoalArrival(config.localization, camera, mount, min_height_m=config.planner.min_height_m,
+                                   max_height_m=config.planner.max_height_m,
+                                   turn_rate_radps=config.planner.max_yaw_rate_radps, control_period_s=control_period_s)
         self.topomap: TopoMap | None = None
         self._reset_error: str | None = "call reset(map, goal_node) before step()"
 
@@ -142,7 +138,7 @@ class EgoNavAgent:
         self._map_yaw_offset: float | None = None  # map heading − dead-reckoned heading, where a tracker estimates it
         self._blocked_cycles = 0
         self._waiting_cycles = 0
-        self._arrival_cycles = 0
+        self.arrival.reset()
         self._pushed: Observation | None = None  # the observation last given to the predictor
         self._current: Observation | None = None
         self._reset_error = None
@@ -158,6 +154,7 @@ class EgoNavAgent:
                                             path_views=views_along(self.topomap, path), topomap=self.topomap, **extra)
         if getattr(self.tracker, "needs_distances", False):
             self.tracker.distances = self._temporal_distances
+        self.arrival.reset()
 
     # --------------------------------------------------------------------------------------- step
     def step(self, obs: Observation, *, now_s: float | None = None) -> tuple[Command, StepTrace]:
@@ -200,9 +197,13 @@ class EgoNavAgent:
             self._map_yaw_offset = track.pose.yaw - self._dead_reckoned.yaw
         if isinstance(self.recovery, ClosedLoopRecovery):
             self.recovery.record_pose(self._dead_reckoned, track.confident and not track.jump, track.matched_node)
-        if track.reached_goal and (self.tracker.estimates_pose or not self._goal_still_ahead(obs, track)):
-            return self._finish(obs, Command.stop(), ms, "goal reached", track)
-        command, trace_parts = self._navigate(obs, track, ms)
+        arrival = None
+        if track.reached_goal:
+            arrival = self._arrival_step(obs, track)
+            ms["localization"] = 1e3 * (time.perf_counter() - t0)  # the registration included
+            if arrival.action != "home":
+                return self._at_goal(arrival, descriptor, obs, ms, t0, track)
+        command, trace_parts = self._navigate(obs, track, ms, None if arrival is None else arrival.goal_xy)
         status = trace_parts["plan"].status if trace_parts.get("plan") is not None else None
         self._blocked_cycles = self._blocked_cycles + 1 if status == "blocked" else 0
         self._waiting_cycles = self._waiting_cycles + 1 if status == "wait" else 0
@@ -212,7 +213,8 @@ class EgoNavAgent:
             return self._finish(obs, Command.stop(), ms, "stuck: waited for a person too long", track)
         self.recovery.record(command)
         self._last_command = command
-        return command, StepTrace(obs.time_s, Phase.TRACKING, command, track, stage_ms=ms, **trace_parts)
+        return command, StepTrace(obs.time_s, Phase.TRACKING, command, track, stage_ms=ms, arrival=arrival,
+                                  **trace_parts)
 
     def _push(self, obs: Observation) -> None:
         """Give the predictor the current frame, once per observation."""
@@ -269,16 +271,28 @@ class EgoNavAgent:
         best = tm.view_facing(track.subgoal_node, bearing)
         return matched, Pose2D(float(sx), float(sy), tm.views[best].yaw), best
 
-    def _goal_still_ahead(self, obs: Observation, track: TrackStep) -> bool:
-        """The distance test at the goal node: keep going while the view's central depth exceeds the goal
-        view's by more than ``arrival_depth_margin_m`` (for at most ``arrival_timeout_s``; no depth, no test)."""
-        loc = self.config.localization
+    def _arrival_step(self, obs: Observation, track: TrackStep) -> ArrivalStep:
+        """The arrival check at the goal node (``localization.arrival``): stop at once with the paper's rule, with
+        a tracker that estimates the pose, or where the goal view has no depth of this camera's size; else the
+        registration of the depth to the goal view's decides."""
         goal_depth = self.topomap.views[track.matched_view].depth
-        self._arrival_cycles += 1
-        if goal_depth is None or self._arrival_cycles > self._arrival_limit_cycles:
-            return False
-        here, there = _central_depth(obs.depth), _central_depth(goal_depth)
-        return bool(np.isfinite(here) and np.isfinite(there) and here - there > loc.arrival_depth_margin_m)
+        if self.config.localization.arrival == "tracker" or self.tracker.estimates_pose or goal_depth is None \
+                or goal_depth.shape != obs.depth.shape:
+            return ArrivalStep("stop")
+        return self.arrival.step(obs.depth, goal_depth, track.matched_view, self._dead_reckoned)
+
+    def _at_goal(self, arrival: ArrivalStep, descriptor, obs, ms, t0, track) -> tuple[Command, StepTrace]:
+        """Stop, turn looking for the goal view, or recover from the wrong match (``arrival.action``)."""
+        if arrival.action == "stop":
+            return self._finish(obs, Command.stop(), ms, "goal reached", track, arrival)
+        if arrival.action == "search":  # a search turn is not recorded: a backtrack replays the drive before it
+            self._last_command = Command(0.0, arrival.omega_radps)
+            return self._last_command, StepTrace(obs.time_s, Phase.TRACKING, self._last_command, track, stage_ms=ms,
+                                                 arrival=arrival)
+        if self.config.localization.recovery:
+            self.recovery.start(track.matched_node)
+            return self._recovering(descriptor, obs, ms, t0, track)
+        return self._finish(obs, Command.stop(), ms, "goal reached (not registered)", track, arrival)
 
     def _turning_in_place(self) -> bool:
         c, loc = self._last_command, self.config.localization
@@ -332,11 +346,14 @@ class EgoNavAgent:
             return None
         return self.follower.back(speed)
 
-    def _finish(self, obs, command, ms, reason, track) -> tuple[Command, StepTrace]:
+    def _finish(self, obs, command, ms, reason, track, arrival=None) -> tuple[Command, StepTrace]:
         return command, StepTrace(obs.time_s, self.recovery.phase, command, track, stage_ms=ms, done=True,
-                                  stop_reason=reason)
+                                  stop_reason=reason, arrival=arrival)
 
-    def _navigate(self, obs: Observation, track: TrackStep, ms: dict) -> tuple[Command, dict]:
+    def _navigate(self, obs: Observation, track: TrackStep, ms: dict,
+                  homing: np.ndarray | None = None) -> tuple[Command, dict]:
+        """Predict, refine and plan one cycle; ``homing`` (base frame, m), where the arrival check registered the
+        goal view, replaces the predicted waypoint."""
         c = self.config
         t = time.perf_counter()
         matched, subgoal, subgoal_view = self._poses(track)
@@ -350,13 +367,16 @@ class EgoNavAgent:
         prediction = self.predictor.predict(query)
         ms["prediction"] = 1e3 * (time.perf_counter() - t)
         waypoint, refinement = prediction.waypoint, None
+        if homing is not None:  # the goal view's position, toward which the refinement's coherence also points
+            waypoint = np.array([homing[0], homing[1], math.atan2(homing[1], homing[0])])
+            subgoal = matched @ Pose2D(*waypoint)
         if c.refinement.enabled:
             t = time.perf_counter()
             segmentation = self.segmenter.segment(obs.rgb, obs.depth, labels=obs.labels)
             grid = birdseye_grid(segmentation, obs.depth, obs.camera, obs.mount, c.perception)
             ms["perception"] = 1e3 * (time.perf_counter() - t)
             t = time.perf_counter()
-            refinement = refine_waypoint(prediction.waypoint, segmentation, obs.depth, grid, matched, subgoal, c.refinement)
+            refinement = refine_waypoint(waypoint, segmentation, obs.depth, grid, matched, subgoal, c.refinement)
             waypoint = refinement.w_star
             ms["refinement"] = 1e3 * (time.perf_counter() - t)
         t = time.perf_counter()

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from egonav.localization import TrackStep
+    from egonav.localization.arrival import ArrivalStep
     from egonav.observation import Command
     from egonav.perception.base import Segmentation
     from egonav.perception.birdseye import BirdsEyeGrid
@@ -40,7 +41,8 @@ class StepTrace:
     """Everything one cycle computed. ``stage_ms`` holds the wall time (ms) of each stage that ran;
     ``segmentation`` and ``grid`` are the perception results the refinement used (None when it did not run);
     ``people``: the tracked people the planner avoided (base frame; None without ``avoidance.enabled``);
-    ``hold_reason`` says why the agent holds still (phase HOLDING) for its sensors."""
+    ``hold_reason`` says why the agent holds still (phase HOLDING) for its sensors; ``arrival``: the arrival
+    check's step on cycles at the goal node (stop, home, search or lost, with its registration)."""
 
     time_s: float
     phase: Phase
@@ -60,3 +62,4 @@ class StepTrace:
     done: bool = False
     stop_reason: str | None = None
     hold_reason: str | None = None
+    arrival: ArrivalStep | None = None

@@ -132,11 +132,39 @@ class LocalizationConfig(StageConfig):
         source="our choice", lo=0.0, hi=1.0)
     turn_min_rate_radps: float = param(0.2, doc="see turn_max_speed_mps", unit="rad/s", source="our choice",
                                        lo=0.0, hi=10.0)
-    arrival_depth_margin_m: float = param(
-        0.25, doc="at the goal node, drive on while the central depth of the view exceeds the goal view's by more "
-        "than this (the paper's distance test where depth allows)", unit="m", source="our choice", lo=0.0, hi=10.0)
-    arrival_timeout_s: float = param(5.0, doc="the depth test at the goal node is given up after this long",
-                                     unit="s", source="our choice (25 cycles at 5 Hz)", lo=0.0, hi=600.0)
+    arrival: str = param(
+        "registration", doc="when the match reaches the goal node: 'tracker' stops there (the paper's rule); "
+        "'registration' first registers the depth to the goal view's and stops within arrival_tolerance_m, drives "
+        "there when farther, turns looking for it when it is not in view, and recovers when it is not found",
+        source="paper section III-B ('tracker'); 'registration' is ours (docs/localization.md)",
+        choices=("registration", "tracker"))
+    arrival_tolerance_m: float = param(
+        0.5, doc="at the goal node, stop when the current depth registers to the goal view's within this distance",
+        unit="m", source="our choice (half the benchmark's success radius)", lo=0.0, lo_open=True, hi=10.0)
+    arrival_min_overlap: float = param(
+        0.5, doc="a registration to the goal view counts when this share of the smaller scan lies within "
+        "arrival_inlier_m of the other", source="our choice (egonav.localization.arrival)", lo=0.0, hi=1.0)
+    arrival_max_see_through: float = param(
+        0.1, doc="… and when neither view sees through more than this share of the other's points",
+        source="our choice (egonav.localization.arrival)", lo=0.0, hi=1.0)
+    arrival_inlier_m: float = param(0.1, doc="scan points this close after registration coincide", unit="m",
+                                    source="our choice (two cells of the scan)", lo=0.0, lo_open=True, hi=1.0)
+    arrival_see_through_m: float = param(
+        0.2, doc="a point this much nearer than what the view saw in its bearing was seen through", unit="m",
+        source="our choice", lo=0.0, lo_open=True, hi=5.0)
+    arrival_scan_range_m: float = param(5.0, doc="the registration's scans keep obstacle points within this range",
+                                        unit="m", source="our choice", lo=0.5, hi=50.0)
+    arrival_cell_m: float = param(0.05, doc="the scans keep one point per floor cell of this size", unit="m",
+                                  source="our choice", lo=0.005, hi=1.0)
+    arrival_start_back_m: float = param(
+        2.25, doc="registration starts from the goal view and every 0.75 m behind it up to this far (the match "
+        "may run ahead of the robot)", unit="m", source="our choice", lo=0.0, hi=20.0)
+    arrival_search_turn_deg: float = param(
+        360.0, doc="at the goal node without a registration, turn in place this far looking for the goal view "
+        "before the match counts as wrong", unit="deg", source="our choice (a full turn)", lo=0.0, hi=720.0)
+    arrival_timeout_s: float = param(
+        30.0, doc="the arrival (registration, homing, search) is given up after this long: the match counts as "
+        "wrong", unit="s", source="our choice", lo=0.0, hi=600.0)
     recovery_mode: str = param(
         "replay", doc="how recovery backtracks: 'replay', the buffered commands negated (open loop, the paper's); "
         "'closed-loop', back along the odometry trail to the last confident pose with the planner",

@@ -166,7 +166,8 @@ class NavigationBridge:
 
     # --------------------------------------------------------------------------------- state
     def status(self, trace: StepTrace | None = None, hold_reason: str | None = None) -> dict:
-        """The node's status: phase, matched node, subgoal, goal, reasons, command, stage times."""
+        """The node's status: phase, matched node, subgoal, goal, reasons, the arrival check's action at the goal
+        node (stop, home, search, lost), command, stage times."""
         trace = trace or self.last_trace
         phase = "waiting" if self.agent is None or self.goal is None else "done" if self.finished else (
             trace.phase.value if trace is not None else "starting")
@@ -177,6 +178,7 @@ class NavigationBridge:
             "subgoal_node": None if trace is None else trace.subgoal_node,
             "stop_reason": self.finished, "hold_reason": hold_reason or (trace.hold_reason if trace else None),
             "problem": self.problem, "dropped_frames": dict(self.sync.dropped),
+            "arrival": None if trace is None or trace.arrival is None else trace.arrival.action,
         }
         if trace is not None:
             status.update(time_s=trace.time_s, v_mps=trace.command.v_mps, omega_radps=trace.command.omega_radps,

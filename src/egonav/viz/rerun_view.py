@@ -118,7 +118,7 @@ class RerunViewer:
         if self.topomap is not None:
             self._log_map(trace, true_pose, route)
         track = trace.track
-        reason = trace.hold_reason or trace.stop_reason or ""
+        reason = trace.hold_reason or trace.stop_reason or (f"arrival: {trace.arrival.action}" if trace.arrival else "")
         rec.log("status", rr.TextLog(
             f"{trace.phase.value}: matched {track.matched_node if track else '-'}, subgoal {trace.subgoal_node}, "
             f"v {trace.command.v_mps:.2f} m/s, ω {trace.command.omega_radps:.2f} rad/s{'; ' + reason if reason else ''}"))
