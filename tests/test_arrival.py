@@ -131,3 +131,10 @@ def test_a_registered_goal_is_carried_by_odometry_through_views_that_do_not_regi
     there = Pose2D(5.0 + gx - 0.4, 1.0 + gy, 0.0)  # 0.4 m before the goal view by odometry
     assert arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=there).action == "search"  # not seen: look
     assert arrival.step(_wall_depth(2.4), _wall_depth(2.0), goal_view=7, odometry=there).action == "stop"
+
+
+def test_a_reset_forgets_the_goal_scans_of_the_last_map():
+    arrival = _arrival()
+    assert arrival.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "stop"
+    arrival.reset()  # the next episode's map: its view 7 looks at a wall 1 m farther
+    assert arrival.step(_wall_depth(2.0), _wall_depth(3.0), goal_view=7, odometry=Pose2D.identity()).action == "home"

@@ -183,13 +183,15 @@ class GoalArrival:
         self._scan = dict(min_height_m=min_height_m, max_height_m=max_height_m,
                           max_range_m=config.arrival_scan_range_m, cell_m=config.arrival_cell_m)
         self.turn_rate, self.dt = turn_rate_radps, control_period_s
-        self._goal_scans: dict[int, np.ndarray] = {}
+        self._goal_scans: dict[int, np.ndarray] = {}  # view id → its scan, within one map
         self.reset()
 
     def reset(self) -> None:
+        """Forget the arrival and the goal scans (the next map's views have other depths under the same ids)."""
         self._searched_rad = 0.0
         self._elapsed_s = 0.0
         self._goal_in_odometry: np.ndarray | None = None
+        self._goal_scans.clear()
 
     def register(self, depth: np.ndarray, goal_depth: np.ndarray, goal_view: int) -> ScanRegistration | None:
         """This view registered to goal view ``goal_view`` (depth ``goal_depth``, taken by the same camera), when
