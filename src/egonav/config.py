@@ -90,7 +90,10 @@ class AgentConfig(StageConfig):
 _NO_FILTERING = {"localization.filtering": False, "localization.recovery": False, "localization.window_ahead_nodes": 2}
 _NO_REFINEMENT = {"refinement.enabled": False, "modulation.enabled": False}
 _FIXED_FALCO = {"modulation.enabled": False}
-_DIRECT = {"planner.kind": "direct", **_NO_REFINEMENT}
+# PD control toward the waypoint (PlaceNav's and the official GNM loop's), stopping where the tracker reaches the
+# goal node, as those loops do: homing on a registered goal without obstacle avoidance drove into furniture
+# (3 of placenav's short episodes, docs/benchmark.md)
+_DIRECT = {"planner.kind": "direct", "localization.arrival": "tracker", **_NO_REFINEMENT}
 
 # GNM's deployment: the closest node by GNM's temporal distance within ±4 of the last one (its --radius), the
 # next node as subgoal when closer than 3 (its --close-threshold), no filtering; the shipped simulator-trained GNM

@@ -35,7 +35,12 @@ def scan_points(depth: np.ndarray, camera: PinholeCamera, mount: CameraMount, *,
     x, y, z = point_components(sub, camera.subsampled(stride, stride), mount)
     with np.errstate(invalid="ignore"):
         keep = (z > min_height_m) & (z < max_height_m) & (x * x + y * y < max_range_m ** 2)
-    cells = np.unique(np.floor(np.stack([x[keep], y[keep]], axis=1) / cell_m).astype(np.int64), axis=0)
+    cx, cy = (np.floor(v[keep] / cell_m).astype(np.int64) for v in (x, y))
+    if cx.size == 0:
+        return np.zeros((0, 2))
+    span = int(cy.max() - cy.min()) + 1  # one integer key per cell, in the (x, y) lexicographic order
+    keys = np.unique((cx - cx.min()) * span + (cy - cy.min()))
+    cells = np.stack([keys // span + cx.min(), keys % span + cy.min()], axis=1)
     return (cells + 0.5) * cell_m
 
 
