@@ -19,6 +19,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from egonav.geometry import CameraMount, PinholeCamera, Pose2D, point_components
+from egonav.localization.base import LocalizationConfig
 
 START_STEP_M = 0.75  # ICP starts this far apart behind the goal view: its first gate (0.6 m) reaches between them
 START_YAWS_RAD = tuple(math.radians(d) for d in (-20.0, 0.0, 20.0))  # and turned by these, around the match's heading
@@ -182,7 +183,7 @@ class GoalArrival:
     (a new route after a relocalization). A registered goal is kept in the odometry frame, so that the robot
     homes on it through cycles whose view does not register (turning toward it, passing a door frame)."""
 
-    def __init__(self, config, camera: PinholeCamera, mount: CameraMount, *, min_height_m: float,
+    def __init__(self, config: LocalizationConfig, camera: PinholeCamera, mount: CameraMount, *, min_height_m: float,
                  max_height_m: float, turn_rate_radps: float, control_period_s: float) -> None:
         self.config, self.camera, self.mount = config, camera, mount
         self._scan = dict(min_height_m=min_height_m, max_height_m=max_height_m,
