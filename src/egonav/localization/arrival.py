@@ -189,6 +189,7 @@ class GoalArrival:
         self._scan = dict(min_height_m=min_height_m, max_height_m=max_height_m,
                           max_range_m=config.arrival_scan_range_m, cell_m=config.arrival_cell_m)
         self.turn_rate, self.dt = turn_rate_radps, control_period_s
+        self._start_distances_m = tuple(np.arange(0.0, config.arrival_start_back_m + 1e-9, START_STEP_M))
         self._goal_scans: dict[int, np.ndarray] = {}  # view id → its scan, within one map
         self.reset()
 
@@ -208,9 +209,8 @@ class GoalArrival:
             self._goal_scans[goal_view] = scan_points(goal_depth, self.camera, self.mount, **self._scan)
         goal_scan = self._goal_scans[goal_view]
         scan = scan_points(depth, self.camera, self.mount, **self._scan)
-        reg = register_scan(scan, goal_scan, start_distances_m=tuple(np.arange(0.0, c.arrival_start_back_m + 1e-9,
-                                                                                START_STEP_M)),
-                            start_yaws_rad=START_YAWS_RAD, inlier_m=c.arrival_inlier_m)
+        reg = register_scan(scan, goal_scan, start_distances_m=self._start_distances_m, start_yaws_rad=START_YAWS_RAD,
+                            inlier_m=c.arrival_inlier_m)
         if reg is None or reg.overlap < c.arrival_min_overlap:
             return None
         half_fov = self.camera.hfov_rad / 2
