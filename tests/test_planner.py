@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import numpy as np
@@ -164,6 +165,18 @@ def test_follower_turns_then_drives_within_limits():
     assert all(0 <= c.v_mps <= DEFAULT.speed_mps + 1e-9 for c in commands)
     assert all(abs(b.v_mps - a.v_mps) <= CFG.max_accel_mps2 * 0.2 + 1e-9 for a, b in zip(commands, commands[1:]))
     assert commands[0].omega_radps > 0 and abs(commands[0].omega_radps) <= CFG.max_yaw_rate_radps
+
+
+def test_follower_slows_for_a_stop_at_the_path_end_only():
+    waypoint = np.array([0.25, 0.0])  # a near waypoint straight ahead: the path is about 0.25 m long
+    plan = FalcoPlanner(CFG, 90.0).plan(np.zeros((0, 3)), waypoint, DEFAULT)
+    remaining = float(np.linalg.norm(np.diff(plan.path, axis=0), axis=1).sum())
+    unlimited = dataclasses.replace(CFG, max_accel_mps2=10.0)  # the target speed at once
+    stopping, passing = PathFollower(unlimited, 0.2), PathFollower(unlimited, 0.2)
+    v_stop = stopping.command(plan, waypoint).v_mps
+    v_pass = passing.command(plan, waypoint, stop_at_end=False).v_mps
+    assert v_pass == pytest.approx(DEFAULT.speed_mps, rel=0.01)  # straight ahead: cos² err = 1, nothing to stop for
+    assert v_stop == pytest.approx(DEFAULT.speed_mps * remaining / CFG.slow_down_m, rel=0.01)
 
 
 def test_obstacle_cloud_drops_floor_and_ceiling_and_voxelises():

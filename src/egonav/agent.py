@@ -398,8 +398,9 @@ class EgoNavAgent:
                     people, self.camera.hfov_rad / 2):
                 plan = dataclasses.replace(plan, status="wait", reason="a person is in the way: wait")
             command = self._backing_away(plan, people) if people is not None else None
-            if command is None:
-                command = self.follower.command(plan, waypoint)
+            if command is None:  # slow down only on the way to the goal itself, not for the waypoint of a subgoal
+                command = self.follower.command(plan, waypoint,
+                                                stop_at_end=homing is not None or track.subgoal_node == self.goal)
             if self.awareness is not None:
                 self.awareness.drove(self._dead_reckoned, command.v_mps)
             parts.update(params=plan.params, g_c=g_c, g_delta=g_d, plan=plan, people=people)

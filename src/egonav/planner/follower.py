@@ -3,7 +3,10 @@
 The look-ahead point is the first path point at least ``lookahead_m`` away (the last one otherwise);
 ω = gain × heading error, clipped to the yaw-rate limit; the target speed is V × max(0, cos err)²
 (turning before driving, smoothly; the reference only accelerates within 5.7°), reduced linearly over
-the last ``slow_down_m`` of the path, and reached at most ``max_accel`` per second. Status 'turn' turns
+the last ``slow_down_m`` of the path where the path ends at a place to stop (the goal, a recovery target),
+and reached at most ``max_accel`` per second. A waypoint predicted afresh every cycle moves on with the
+robot, so the robot never reaches it and does not slow for it: slowing for it held the shipped predictor,
+whose waypoints lie 0.1–0.5 m ahead, at a third of the modulated speed (docs/planner.md). Status 'turn' turns
 in place toward the waypoint; 'wait' (a person in the way), 'arrived', 'invalid' or an empty path stop (v
 decays within the acceleration limit, ω = 0); 'blocked' turns in place toward the more open side.
 :meth:`PathFollower.back` reverses straight (backing away from a person).
@@ -40,7 +43,10 @@ class PathFollower:
         """Reverse straight at ``speed_mps`` (reached within the acceleration limit)."""
         return Command(self._ramp(-abs(speed_mps)), 0.0)
 
-    def command(self, plan: PlanResult, waypoint: np.ndarray) -> Command:
+    def command(self, plan: PlanResult, waypoint: np.ndarray, *, stop_at_end: bool = True) -> Command:
+        """(v, ω) along ``plan`` toward ``waypoint`` (base frame, m); ``stop_at_end``: the path ends where the
+        robot must stop (slow down over its last ``slow_down_m``), False for a waypoint predicted again every
+        cycle."""
         c = self.config
         bearing = math.atan2(float(waypoint[1]), float(waypoint[0])) if np.isfinite(waypoint[:2]).all() else 0.0
         if plan.status == "blocked":
@@ -57,6 +63,6 @@ class PathFollower:
         err = math.atan2(float(target[1]), float(target[0]))
         omega = float(np.clip(c.yaw_rate_gain * err, -c.max_yaw_rate_radps, c.max_yaw_rate_radps))
         remaining = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-        slow = min(1.0, remaining / c.slow_down_m) if c.slow_down_m > 0 else 1.0
+        slow = min(1.0, remaining / c.slow_down_m) if stop_at_end and c.slow_down_m > 0 else 1.0
         speed = plan.params.speed_mps * max(0.0, math.cos(err)) ** 2 * slow
         return Command(self._ramp(speed), omega)
