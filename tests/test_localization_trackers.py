@@ -193,6 +193,18 @@ def test_odometry_arrival_is_the_pose_estimate_near_the_goal_node():
     assert step.reached_goal
 
 
+@pytest.mark.parametrize("arrival, reached", [("registration", True), ("tracker", False)])
+def test_odometry_arrival_at_the_last_node_is_left_to_the_registration(arrival, reached):
+    same = np.tile(np.eye(4, dtype=np.float32)[:1], (9, 1))  # Γ of 2 m
+    tracker = _odometry_tracker(same, start_sigma_m=0.05, arrival_radius_m=0.3, lateral_decay_m=0.0, arrival=arrival)
+    tracker.step(same[0])
+    tracker.step(same[0], Motion(increment=Pose2D(0.0, 0.4, 0.0), measured=True))  # 0.4 m beside Γ
+    for _ in range(20):
+        step = tracker.step(same[0], _ahead(0.1))  # along Γ to its end, still 0.4 m beside the goal node
+    assert step.m == 8 and step.pose.distance_to(Pose2D(2.0, 0.0, 0.0)) > 0.3
+    assert step.reached_goal is reached
+
+
 def test_odometry_tracker_needs_the_map():
     same = np.tile(np.eye(4, dtype=np.float32)[:1], (3, 1))
     nodes = NodeDescriptors(_chain(same), "test", 4)

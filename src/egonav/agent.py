@@ -272,12 +272,11 @@ class EgoNavAgent:
         return matched, Pose2D(float(sx), float(sy), tm.views[best].yaw), best
 
     def _arrival_step(self, obs: Observation, track: TrackStep) -> ArrivalStep:
-        """The arrival check at the goal node (``localization.arrival``): stop at once with the paper's rule, with
-        a tracker that estimates the pose, or where the goal view has no depth of this camera's size; else the
-        registration of the depth to the goal view's decides."""
+        """The arrival check at the goal node (``localization.arrival``): stop at once with the paper's rule or
+        where the goal view has no depth of this camera's size; else the registration of the depth to the goal
+        view's decides."""
         goal_depth = self.topomap.views[track.matched_view].depth
-        if self.config.localization.arrival == "tracker" or self.tracker.estimates_pose or goal_depth is None \
-                or goal_depth.shape != obs.depth.shape:
+        if self.config.localization.arrival == "tracker" or goal_depth is None or goal_depth.shape != obs.depth.shape:
             return ArrivalStep("stop")
         return self.arrival.step(obs.depth, goal_depth, track.matched_view, self._dead_reckoned)
 

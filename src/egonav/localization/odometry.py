@@ -26,7 +26,11 @@ heading θ in the map frame. Every cycle:
    of the best node's for ``collapse_cycles`` weighings in a row, the step reports a jump (the agent
    starts its recovery).
 
-The goal is reached when the pose estimate is within ``arrival_radius_m`` of the goal node.
+The goal is reached when the pose estimate is within ``arrival_radius_m`` of the goal node or, where the
+goal view's registration decides the arrival (``arrival: registration``), as soon as Γ's last node is the
+nearest to s̄: the estimate's offset from Γ is odometry's alone and drifts (0.45 m off beside the goal in
+the demo episode, which then drove past the goal until the step limit), and the registration places the
+robot relative to the goal view instead.
 """
 
 from __future__ import annotations
@@ -155,7 +159,8 @@ class OdometryTracker:
         last = len(self.path) - 1
         sub = min(m + c.lookahead_nodes, last)
         raw = int(np.argmax(node_sims)) if np.isfinite(node_sims).any() else m
-        reached = pose.distance_to(Pose2D(*self.node_xy[last], 0.0)) <= c.arrival_radius_m
+        reached = pose.distance_to(Pose2D(*self.node_xy[last], 0.0)) <= c.arrival_radius_m \
+            or (c.arrival == "registration" and m == last)
         return TrackStep(raw, m, int(self.path[m]), int(self.view_ids[view]), sub, int(self.path[sub]),
                          float(view_sims[view]), self._contradictions >= c.collapse_cycles, bool(reached), pose,
                          bool(confident))
