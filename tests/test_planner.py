@@ -179,6 +179,16 @@ def test_follower_slows_for_a_stop_at_the_path_end_only():
     assert v_stop == pytest.approx(DEFAULT.speed_mps * remaining / CFG.slow_down_m, rel=0.01)
 
 
+def test_a_near_predicted_waypoint_is_a_direction_not_an_arrival():
+    planner, near = FalcoPlanner(CFG, 90.0), np.array([0.06, 0.02])  # within the 0.1 m arrival radius
+    assert planner.plan(np.zeros((0, 3)), near, DEFAULT).status == "arrived"
+    onward = planner.plan(np.zeros((0, 3)), near, DEFAULT, stop_at_waypoint=False)
+    assert onward.status == "path"
+    end = onward.path[-1]
+    assert np.hypot(*end) == pytest.approx(CFG.arrival_radius_m, abs=0.011)  # cut at the radius, 1 cm samples
+    assert abs(math.atan2(end[1], end[0]) - math.atan2(near[1], near[0])) < math.radians(10)
+
+
 def test_obstacle_cloud_drops_floor_and_ceiling_and_voxelises():
     from egonav.geometry import CameraMount, PinholeCamera
 

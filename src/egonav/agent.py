@@ -392,14 +392,15 @@ class EgoNavAgent:
                 params, g_c, g_d = default_params(c.planner), 0.0, 0.0
             cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, c.planner)
             people = self.awareness.observe(grid, obs.time_s, self._dead_reckoned) if self.awareness else None
-            plan = self.planner.plan(cloud, waypoint, params, people, c.avoidance)
+            # the registered goal view is a place to stop; a predicted waypoint, renewed every cycle, is a direction
+            stopping = homing is not None
+            plan = self.planner.plan(cloud, waypoint, params, people, c.avoidance, stop_at_waypoint=stopping)
             if people is not None and plan.status == "blocked" and self.awareness.in_the_way(
                     people, self.camera.hfov_rad / 2):
                 plan = dataclasses.replace(plan, status="wait", reason="a person is in the way: wait")
             command = self._backing_away(plan, people) if people is not None else None
-            if command is None:  # slow down only on the way to the goal itself, not for the waypoint of a subgoal
-                command = self.follower.command(plan, waypoint,
-                                                stop_at_end=homing is not None or track.subgoal_node == self.goal)
+            if command is None:
+                command = self.follower.command(plan, waypoint, stop_at_end=stopping)
             if self.awareness is not None:
                 self.awareness.drove(self._dead_reckoned, command.v_mps)
             parts.update(params=plan.params, g_c=g_c, g_delta=g_d, plan=plan, people=people)

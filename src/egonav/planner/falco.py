@@ -152,9 +152,13 @@ class FalcoPlanner:
         return path_lookup(scale, self.clearance_m(scale), c.cell_m, self.hfov_deg, c.fov_margin_deg, c.blind_range_m)
 
     def plan(self, points: np.ndarray, waypoint: np.ndarray, params: PlannerParams, people: People | None = None,
-             avoidance: AvoidanceConfig | None = None) -> PlanResult:
+             avoidance: AvoidanceConfig | None = None, *, stop_at_waypoint: bool = True) -> PlanResult:
         """Plan toward ``waypoint`` (x, y[, θ]) through obstacle ``points`` (M, 2 or 3), base frame; with
         ``people`` (and the ``avoidance`` settings) also clear of where they will be (module docstring, step 5).
+        ``stop_at_waypoint``: the waypoint is a place to stop (status ``arrived`` within ``arrival_radius_m``);
+        False for a waypoint predicted afresh every cycle, which is a direction to go: one nearer than
+        ``arrival_radius_m`` is planned for at that range along its bearing (straight ahead where it has none),
+        since stopping for it would freeze the frames the next prediction sees.
 
         Raises:
             ValueError: ``points`` is not a finite (M, 2) or (M, 3) array (an unreadable cloud is no
@@ -173,7 +177,10 @@ class FalcoPlanner:
             return PlanResult("invalid", np.zeros((0, 2)), params, 0, reason="waypoint is not finite")
         rho = float(np.hypot(*wp))
         if rho < self.config.arrival_radius_m:
-            return PlanResult("arrived", np.zeros((0, 2)), params, 0, reason="waypoint reached")
+            if stop_at_waypoint:
+                return PlanResult("arrived", np.zeros((0, 2)), params, 0, reason="waypoint reached")
+            wp = wp / rho if rho > 0 else np.array([1.0, 0.0])
+            wp, rho = wp * self.config.arrival_radius_m, self.config.arrival_radius_m
         bearing = math.degrees(math.atan2(wp[1], wp[0]))
         limit = self.hfov_deg / 2.0 - self.config.fov_margin_deg
         self._turning = abs(bearing) > limit - (self.config.turn_hysteresis_deg if self._turning else 0.0)
