@@ -7,7 +7,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from egonav.geometry import CameraMount, PinholeCamera, Pose2D
-from egonav.localization.arrival import GoalArrival, _icp, register_scan, scan_points, see_through
+from egonav.localization.arrival import GoalArrival, ScanRegistration, _icp, register_scan, scan_points, see_through
 from egonav.localization.base import LocalizationConfig
 from egonav.params import ConfigError
 
@@ -131,6 +131,29 @@ def test_a_registered_goal_is_carried_by_odometry_through_views_that_do_not_regi
     there = Pose2D(5.0 + gx - 0.4, 1.0 + gy, 0.0)  # 0.4 m before the goal view by odometry
     assert arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=there).action == "search"  # not seen: look
     assert arrival.step(_wall_depth(2.4), _wall_depth(2.0), goal_view=7, odometry=there).action == "stop"
+
+
+def test_at_the_goal_position_it_first_faces_the_way_the_goal_view_looked():
+    arrival = _arrival()
+    blind = np.full((CAMERA.height, CAMERA.width), np.nan, dtype=np.float32)
+    assert arrival.step(_wall_depth(3.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "home"
+    left = arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(1.0, 0.0, math.pi / 2))  # there, 90° off
+    assert left.action == "search" and left.omega_radps == -1.0  # back toward the goal view's heading
+    slightly = arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(1.0, 0.0, 0.1))
+    assert slightly.omega_radps == pytest.approx(-0.5)  # the last part of the turn in one cycle
+    faced = [arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(1.0, 0.0, 0.0)) for _ in range(33)]
+    assert [a.action for a in faced] == ["search"] * 32 + ["lost"]  # facing took nothing from the search's turn
+
+
+def test_a_registration_that_contradicts_a_better_one_is_not_believed():
+    arrival = _arrival()
+    registrations = iter([ScanRegistration(Pose2D(-1.0, 0.0, 0.0), 0.9, 0.02),  # the goal view 1 m ahead
+                          ScanRegistration(Pose2D(0.3, 0.0, 0.0), 0.6, 0.02)])  # 0.3 m behind it: a stop if believed
+    arrival.register = lambda *args: next(registrations)
+    first = arrival.step(None, None, goal_view=7, odometry=Pose2D.identity())
+    assert first.action == "home" and first.goal_xy == pytest.approx([1.0, 0.0])
+    second = arrival.step(None, None, goal_view=7, odometry=Pose2D.identity())
+    assert second.action == "home" and second.registration is None and second.goal_xy == pytest.approx([1.0, 0.0])
 
 
 def test_a_reset_forgets_the_goal_scans_of_the_last_map():

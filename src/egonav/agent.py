@@ -198,7 +198,7 @@ class EgoNavAgent:
         if isinstance(self.recovery, ClosedLoopRecovery):
             self.recovery.record_pose(self._dead_reckoned, track.confident and not track.jump, track.matched_node)
         arrival = None
-        if track.reached_goal:
+        if track.reached_goal or self.arrival.active:  # a check once begun decides, wherever the track goes meanwhile
             arrival = self._arrival_step(obs, track)
             ms["localization"] = 1e3 * (time.perf_counter() - t0)  # the registration included
             if arrival.action != "home":
@@ -274,11 +274,12 @@ class EgoNavAgent:
     def _arrival_step(self, obs: Observation, track: TrackStep) -> ArrivalStep:
         """The arrival check at the goal node (``localization.arrival``): stop at once with the paper's rule or
         where the goal view has no depth of this camera's size; else the registration of the depth to the goal
-        view's decides."""
-        goal_depth = self.topomap.views[track.matched_view].depth
+        view's decides (the goal node's view the track matches, else the one the check began with)."""
+        view = track.matched_view if track.reached_goal else self.arrival.goal_view
+        goal_depth = self.topomap.views[view].depth
         if self.config.localization.arrival == "tracker" or goal_depth is None or goal_depth.shape != obs.depth.shape:
             return ArrivalStep("stop")
-        return self.arrival.step(obs.depth, goal_depth, track.matched_view, self._dead_reckoned)
+        return self.arrival.step(obs.depth, goal_depth, view, self._dead_reckoned)
 
     def _at_goal(self, arrival: ArrivalStep, descriptor, obs, ms, t0, track) -> tuple[Command, StepTrace]:
         """Stop, turn looking for the goal view, or recover from the wrong match (``arrival.action``)."""

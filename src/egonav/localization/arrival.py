@@ -23,6 +23,7 @@ from egonav.localization.base import LocalizationConfig
 
 START_STEP_M = 0.75  # ICP starts this far apart behind the goal view: its first gate (0.6 m) reaches between them
 START_YAWS_RAD = tuple(math.radians(d) for d in (-20.0, 0.0, 20.0))  # and turned by these, around the match's heading
+FACING_TOLERANCE_RAD = math.radians(5.0)  # at the kept goal position, turned this close to the goal view's heading
 
 __all__ = ["ArrivalStep", "GoalArrival", "ScanRegistration", "register_scan", "scan_points", "see_through"]
 
@@ -165,7 +166,8 @@ class ArrivalStep:
     ``action``: "stop" (this cycle's view registers within the tolerance: arrived), "home" (the goal view's
     position, registered now or before and carried by odometry, lies farther: drive to ``goal_xy``, that
     position in the base frame, m), "search" (never registered, or at the carried position without a
-    registration now: turn in place at ``omega_radps`` looking for the goal view), "lost" (the searches,
+    registration now: turn in place at ``omega_radps``, first toward the heading the goal view was taken with
+    where that is known, then looking for the goal view), "lost" (the searches,
     together ``arrival_search_turn_deg``, found nothing, or the arrival took too long: the match that put the
     robot at the goal is wrong). ``registration``: this cycle's, when accepted.
     """
@@ -179,9 +181,11 @@ class ArrivalStep:
 class GoalArrival:
     """The arrival check of one episode: registration of the current depth against the goal view's.
 
-    Call :meth:`step` on every cycle whose track is at the goal node; :meth:`reset` when the robot leaves it
-    (a new route after a relocalization). A registered goal is kept in the odometry frame, so that the robot
-    homes on it through cycles whose view does not register (turning toward it, passing a door frame)."""
+    Call :meth:`step` on every cycle from the first whose track is at the goal node until it decides (the
+    check is :attr:`active` meanwhile, with the :attr:`goal_view` it registers to, even where the track falls
+    back from the goal node); :meth:`reset` when the robot leaves it (a new route after a relocalization). A
+    registered goal is kept in the odometry frame, so that the robot homes on it through cycles whose view
+    does not register (turning toward it, passing a door frame)."""
 
     def __init__(self, config: LocalizationConfig, camera: PinholeCamera, mount: CameraMount, *, min_height_m: float,
                  max_height_m: float, turn_rate_radps: float, control_period_s: float) -> None:
@@ -197,8 +201,15 @@ class GoalArrival:
         """Forget the arrival and the goal scans (the next map's views have other depths under the same ids)."""
         self._searched_rad = 0.0
         self._elapsed_s = 0.0
-        self._goal_in_odometry: np.ndarray | None = None
+        self._goal_in_odometry: Pose2D | None = None  # the goal view's pose in the odometry frame, once registered
+        self._goal_overlap = 0.0  # the overlap of the registrations that put the kept goal there (the best)
         self._goal_scans.clear()
+        self.goal_view: int | None = None
+
+    @property
+    def active(self) -> bool:
+        """An arrival check has begun in this route and has not been reset."""
+        return self.goal_view is not None
 
     def register(self, depth: np.ndarray, goal_depth: np.ndarray, goal_view: int) -> ScanRegistration | None:
         """This view registered to goal view ``goal_view`` (depth ``goal_depth``, taken by the same camera), when
@@ -223,18 +234,27 @@ class GoalArrival:
     def step(self, depth: np.ndarray, goal_depth: np.ndarray, goal_view: int, odometry: Pose2D) -> ArrivalStep:
         """One cycle at the goal node; ``odometry``: the robot's pose in the odometry frame (dead-reckoned)."""
         c = self.config
+        self.goal_view = goal_view
         self._elapsed_s += self.dt
         if self._elapsed_s > c.arrival_timeout_s:
             return ArrivalStep("lost")
         reg = self.register(depth, goal_depth, goal_view)
         if reg is not None:
-            self._goal_in_odometry = odometry.apply(reg.goal_in_robot())
-            if reg.distance_m <= c.arrival_tolerance_m:
-                return ArrivalStep("stop", reg, reg.goal_in_robot())
+            goal = odometry @ reg.robot_in_goal.inverse()
+            kept = self._goal_in_odometry
+            if kept is not None and goal.distance_to(kept) > c.arrival_tolerance_m and reg.overlap < self._goal_overlap:
+                reg = None  # contradicts the kept goal, which overlapped better: one of the two is wrong
+            else:
+                self._goal_in_odometry, self._goal_overlap = goal, max(reg.overlap, self._goal_overlap)
+        if reg is not None and reg.distance_m <= c.arrival_tolerance_m:
+            return ArrivalStep("stop", reg, reg.goal_in_robot())
         if self._goal_in_odometry is not None:
-            goal_xy = odometry.inverse().apply(self._goal_in_odometry)
+            goal = odometry.inverse() @ self._goal_in_odometry  # the goal view's pose in the base frame
+            goal_xy = np.array([goal.x, goal.y])
             if reg is not None or math.hypot(*goal_xy) > c.arrival_tolerance_m:
                 return ArrivalStep("home", reg, goal_xy)
+            if abs(goal.yaw) > FACING_TOLERANCE_RAD:  # where the goal view was taken: face the way it looked
+                return ArrivalStep("search", omega_radps=float(np.clip(goal.yaw / self.dt, -self.turn_rate, self.turn_rate)))
         if self._searched_rad >= math.radians(c.arrival_search_turn_deg):
             return ArrivalStep("lost")
         self._searched_rad += self.turn_rate * self.dt
