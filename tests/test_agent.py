@@ -81,6 +81,34 @@ def test_egonav_plus_reports_a_pose_that_follows_the_robot_with_odometry(options
     assert env.path_length_m > 0.5 and max(errors) < 0.6  # the start is a map node within 0.05 m; then odometry
 
 
+def test_an_arrival_check_once_begun_goes_on_where_the_track_falls_back(options):
+    agent, env, obs = _short_episode("egonav+", options)
+    make_tracker = agent.tracker_factory
+
+    def at_goal_once(path, *args, **kwargs):  # the real tracker, claiming the goal node on its first cycle only
+        tracker = make_tracker(path, *args, **kwargs)
+        real_step, cycles = tracker.step, []
+
+        def step(*step_args, **step_kwargs):
+            track = real_step(*step_args, **step_kwargs)
+            cycles.append(track)
+            if len(cycles) > 1:
+                return track
+            goal = int(path[-1])
+            return dataclasses.replace(track, m=len(path) - 1, matched_node=goal, reached_goal=True,
+                                       matched_view=int(agent.topomap.views_of(goal)[0]))
+
+        tracker.step = step
+        return tracker
+
+    agent.tracker_factory = at_goal_once
+    command, first = agent.step(obs)
+    assert first.track.reached_goal and first.arrival is not None and first.arrival.action != "stop"
+    obs, _ = env.step(command)
+    _, second = agent.step(obs)
+    assert not second.track.reached_goal and second.arrival is not None  # the check goes on
+
+
 def test_step_before_reset_and_bad_goal_are_refused(options):
     robot = options.robot
     agent = EgoNavAgent(preset("egonav"), robot.camera(), robot.mount())
