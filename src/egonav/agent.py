@@ -199,11 +199,17 @@ class EgoNavAgent:
             self.recovery.record_pose(self._dead_reckoned, track.confident and not track.jump, track.matched_node)
         arrival = None
         if track.reached_goal or self.arrival.active:  # a check once begun decides, wherever the track goes meanwhile
-            arrival = self._arrival_step(obs, track)
+            arrival = self._arrival_step(obs, track, track.matched_view if track.reached_goal else self.arrival.goal_view)
             ms["localization"] = 1e3 * (time.perf_counter() - t0)  # the registration included
             if arrival.action != "home":
                 return self._at_goal(arrival, descriptor, obs, ms, t0, track)
         command, trace_parts = self._navigate(obs, track, ms, None if arrival is None else arrival.goal_xy)
+        plan = trace_parts.get("plan")
+        if arrival is None and plan is not None and plan.status == "arrived":
+            # the waypoint toward the goal node is reached before the track is: the check decides from here on
+            arrival = self._arrival_step(obs, track, self._poses(track)[2])
+            if arrival.action != "home":
+                return self._at_goal(arrival, descriptor, obs, ms, t0, track)
         status = trace_parts["plan"].status if trace_parts.get("plan") is not None else None
         self._blocked_cycles = self._blocked_cycles + 1 if status == "blocked" else 0
         self._waiting_cycles = self._waiting_cycles + 1 if status == "wait" else 0
@@ -271,11 +277,10 @@ class EgoNavAgent:
         best = tm.view_facing(track.subgoal_node, bearing)
         return matched, Pose2D(float(sx), float(sy), tm.views[best].yaw), best
 
-    def _arrival_step(self, obs: Observation, track: TrackStep) -> ArrivalStep:
-        """The arrival check at the goal node (``localization.arrival``): stop at once with the paper's rule or
-        where the goal view has no depth of this camera's size; else the registration of the depth to the goal
-        view's decides (the goal node's view the track matches, else the one the check began with)."""
-        view = track.matched_view if track.reached_goal else self.arrival.goal_view
+    def _arrival_step(self, obs: Observation, track: TrackStep, view: int) -> ArrivalStep:
+        """The arrival check at the goal node's map view ``view`` (``localization.arrival``): stop at once with the
+        paper's rule or where the goal view has no depth of this camera's size; else the registration of the
+        depth to the goal view's decides."""
         goal_depth = self.topomap.views[view].depth
         if self.config.localization.arrival == "tracker" or goal_depth is None or goal_depth.shape != obs.depth.shape:
             return ArrivalStep("stop")
@@ -393,8 +398,9 @@ class EgoNavAgent:
                 params, g_c, g_d = default_params(c.planner), 0.0, 0.0
             cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, c.planner)
             people = self.awareness.observe(grid, obs.time_s, self._dead_reckoned) if self.awareness else None
-            # the registered goal view is a place to stop; a predicted waypoint, renewed every cycle, is a direction
-            stopping = homing is not None
+            # the registered goal view and the goal node are places to stop; a waypoint toward another subgoal,
+            # predicted afresh every cycle, is a direction
+            stopping = homing is not None or track.subgoal_node == self.goal
             plan = self.planner.plan(cloud, waypoint, params, people, c.avoidance, stop_at_waypoint=stopping)
             if people is not None and plan.status == "blocked" and self.awareness.in_the_way(
                     people, self.camera.hfov_rad / 2):

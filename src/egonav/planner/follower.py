@@ -3,7 +3,7 @@
 The look-ahead point is the first path point at least ``lookahead_m`` away (the last one otherwise);
 ω = gain × heading error, clipped to the yaw-rate limit; the target speed is V × max(0, cos err)²
 (turning before driving, smoothly; the reference only accelerates within 5.7°), reduced linearly over
-the last ``slow_down_m`` of the path where the path ends at a place to stop (the goal, a recovery target),
+the last ``slow_down_m`` of the path where the path ends at a place to stop (toward the goal, a recovery target),
 and reached at most ``max_accel`` per second. A waypoint predicted afresh every cycle moves on with the
 robot, so the robot never reaches it and does not slow for it: slowing for it held the shipped predictor,
 whose waypoints lie 0.1–0.5 m ahead, at a third of the modulated speed (docs/planner.md). Status 'turn' turns
