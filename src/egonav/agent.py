@@ -210,7 +210,7 @@ class EgoNavAgent:
             arrival = self._arrival_step(obs, track, self._poses(track)[2])
             if arrival.action != "home":
                 return self._at_goal(arrival, descriptor, obs, ms, t0, track)
-        status = trace_parts["plan"].status if trace_parts.get("plan") is not None else None
+        status = plan.status if plan is not None else None
         self._blocked_cycles = self._blocked_cycles + 1 if status == "blocked" else 0
         self._waiting_cycles = self._waiting_cycles + 1 if status == "wait" else 0
         if self._blocked_cycles > self._stuck_cycles:
