@@ -3,10 +3,13 @@
 import numpy as np
 
 from egonav.bench.oracles import LocalizationOracle, Truth, WaypointOracle
+from egonav.bench.runner import process_agent
+from egonav.config import preset
 from egonav.geometry import GridSpec, Pose2D
 from egonav.localization import LocalizationConfig
 from egonav.prediction.base import SubgoalQuery
 from egonav.sim.freespace import FreeSpace
+from egonav.sim.robot import RobotConfig
 from egonav.vpr.matching import NodeDescriptors
 
 
@@ -51,3 +54,10 @@ def _unit_descriptors(topomap):
     from egonav.topomap import DescriptorSet
 
     return DescriptorSet("test", np.full((len(topomap.views), 4), 0.5, np.float32))
+
+
+def test_with_the_localization_oracle_recovery_never_starts():
+    with_oracle, _ = process_agent(preset("egonav"), RobotConfig(), oracle="localization")
+    without, _ = process_agent(preset("egonav"), RobotConfig())
+    assert not with_oracle.config.localization.recovery
+    assert without.config.localization.recovery

@@ -9,6 +9,7 @@ topological graph, p the driven length.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import math
@@ -150,7 +151,11 @@ _AGENTS: dict[tuple, tuple[EgoNavAgent, Truth]] = {}
 
 def process_agent(config: AgentConfig, robot: RobotConfig, oracle: str | None = None) -> tuple[EgoNavAgent, Truth]:
     """This process's agent of ``config`` (with the diagnostic ``oracle`` in place of a stage) and the truth
-    its oracle reads: built (weights loaded) once, reset for every episode."""
+    its oracle reads: built (weights loaded) once, reset for every episode. With the localization oracle
+    recovery never starts: the match is right by construction, so a goal view that does not register means
+    the registration failed, and the agent stops there ("goal reached (not registered)")."""
+    if oracle == "localization":
+        config = dataclasses.replace(config, localization=dataclasses.replace(config.localization, recovery=False))
     key = (config_digest(config), robot, oracle)
     if key not in _AGENTS:
         truth = Truth()
