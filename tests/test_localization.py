@@ -182,21 +182,6 @@ def test_a_blocked_creep_turns_in_place_without_keyframes_then_gives_the_try_up_
     assert gave_up.command == Command.stop() and rec.tries == 2
 
 
-@pytest.mark.parametrize("trusted, expected", [(12, 14), (32, 34)])
-def test_a_full_sequence_ambiguous_over_the_map_relocalizes_near_the_last_trusted_match(trusted, expected):
-    topomap = _aliased_chain()  # keyframes of nodes 11–14 fit 31–34 as well
-    cfg = LocalizationConfig(backtrack_steps=1, sequence_keyframes=4, max_sequence_keyframes=4,
-                             keyframe_spacing_m=0.1, creep_speed_mps=0.1)
-    loc = SequenceLocalizer(topomap, NodeDescriptors(topomap, "test", 64), cfg)
-    assert not loc.match(topomap.descriptors.vectors[11:15]).accepted
-    rec = Recovery(loc, cfg, control_period_s=1.0, node_spacing_m=0.25)
-    rec.start(trusted)
-    d = topomap.descriptors.vectors
-    steps = [rec.step(d[k]) for k in (expected - 3, expected - 2, expected - 1, expected)]  # creeping one node a step
-    assert [s.phase for s in steps[:3]] == [Phase.RELOCALIZING] * 3
-    assert steps[-1].phase is Phase.TRACKING and steps[-1].relocalized_node == expected
-
-
 def _closed_loop(**config):
     topomap = _aliased_chain()
     cfg = LocalizationConfig(recovery_mode="closed-loop", keyframe_spacing_m=0.25, **config)

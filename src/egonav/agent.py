@@ -121,9 +121,8 @@ class EgoNavAgent:
         self.nodes = NodeDescriptors(topomap, self.vpr.name, self.vpr.dim)
         self.localizer = SequenceLocalizer(topomap, self.nodes, self.config.localization)
         closed_loop = self.config.localization.recovery_mode == "closed-loop"
-        self.recovery = (ClosedLoopRecovery if closed_loop else Recovery)(
-            self.localizer, self.config.localization, control_period_s=self.dt,
-            node_spacing_m=self.config.topomap.node_spacing_m)
+        self.recovery = (ClosedLoopRecovery if closed_loop else Recovery)(self.localizer, self.config.localization,
+                                                                          control_period_s=self.dt)
         self.tracker = None
         if start_node is not None:
             self._replan(int(start_node))

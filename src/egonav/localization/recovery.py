@@ -59,21 +59,14 @@ class Recovery:
     ahead is free and calls :meth:`blocked` otherwise, which turns in place until it is, for at most one
     full turn per try). When the search is restricted to the neighbourhood
     of the last trusted match (``recovery_radius_hops`` > 0), the best end node of a full sequence is kept
-    even without the margin. A full sequence still ambiguous over the whole map relocalizes to its best end
-    node within reach of the last trusted match: the robot has driven at most so far since (backtrack and
-    creep, in node spacings of ``node_spacing_m``), plus j_max nodes for how far that match may have been
-    off. Success returns to TRACKING with the recovered node; a try that ends ambiguous without a trusted
-    match, or whose creep found no free way in a full turn, counts against ``max_recovery_tries``, after
-    which the phase is FAILED and the agent stops.
+    even without the margin. Success returns to TRACKING with the recovered node; a try that ends
+    ambiguous counts against ``max_recovery_tries``, after which the phase is FAILED and the agent stops.
     """
 
-    def __init__(self, localizer: SequenceLocalizer, config: LocalizationConfig, *, control_period_s: float,
-                 node_spacing_m: float = 0.25) -> None:
+    def __init__(self, localizer: SequenceLocalizer, config: LocalizationConfig, *, control_period_s: float) -> None:
         self.localizer, self.config = localizer, config
         self.creep = Command(config.creep_speed_mps, 0.0)
-        self.dt, self.spacing, self.node_spacing = control_period_s, config.keyframe_spacing_m, node_spacing_m
-        self._trusted: int | None = None  # the last trusted match before this recovery
-        self._moved = 0.0  # m driven (backtrack and creep) since it
+        self.dt, self.spacing = control_period_s, config.keyframe_spacing_m
         self.phase = Phase.TRACKING
         self.tries = 0
         self._buffer: deque[Command] = deque(maxlen=max(config.backtrack_steps, 1))
@@ -92,10 +85,8 @@ class Recovery:
         """A jump was detected: begin a recovery try (or fail when the tries are used up). ``last_node`` is
         the last trusted match; relocalization then searches within ``recovery_radius_hops`` of it (when
         that is > 0; else the whole map)."""
-        if last_node is not None:
-            self._trusted, self._moved = int(last_node), 0.0
-            if self.config.recovery_radius_hops > 0:
-                self._prior = self.localizer.nodes_within(last_node, self.config.recovery_radius_hops)
+        if last_node is not None and self.config.recovery_radius_hops > 0:
+            self._prior = self.localizer.nodes_within(last_node, self.config.recovery_radius_hops)
         if self.tries >= self.config.max_recovery_tries:
             self.phase = Phase.FAILED
             return
@@ -108,7 +99,7 @@ class Recovery:
         """The creep's way ahead is blocked: turn in place at ``turn_rate_radps`` (rad/s) instead. This cycle's
         creep did not happen, so it adds no travel and no keyframe; after a full turn within one try without a
         free way ahead, the try cannot go on (:meth:`abandon`)."""
-        self._drive(-abs(self.creep.v_mps) * self.dt)
+        self._travel = max(self._travel - abs(self.creep.v_mps) * self.dt, 0.0)
         self._turned += abs(turn_rate_radps) * self.dt
         if self._turned > 2 * np.pi:
             return self.abandon()
@@ -130,15 +121,14 @@ class Recovery:
         if self.phase is Phase.BACKTRACKING:
             if self._buffer:
                 cmd = self._buffer.pop()
-                self._drive(abs(cmd.v_mps) * self.dt)
+                self._travel += abs(cmd.v_mps) * self.dt
                 return RecoveryStep(self.phase, Command(-cmd.v_mps, -cmd.omega_radps))
             self.phase = Phase.RELOCALIZING
         return self._relocalize()
 
     def _relocalize(self, fallback_node: int | None = None) -> RecoveryStep:
         """Match the keyframes once there are enough; creep forward for more while ambiguous. A try that ends
-        ambiguous relocalizes to ``fallback_node``, else to :meth:`_fallback`'s node where there is one, else
-        begins the next try."""
+        ambiguous relocalizes to ``fallback_node`` where one is known, else begins the next try."""
         if len(self._keyframes) >= min(self._target, self.config.max_sequence_keyframes):
             match = self.localizer.match(np.stack(self._keyframes), self._prior)
             settled = self._prior is not None and len(self._keyframes) >= self.config.max_sequence_keyframes
@@ -148,8 +138,6 @@ class Recovery:
                 self._buffer.clear()
                 return RecoveryStep(self.phase, Command.stop(), match.node, match)
             if len(self._keyframes) >= self.config.max_sequence_keyframes:
-                if fallback_node is None:
-                    fallback_node = self._fallback()
                 if fallback_node is not None:
                     self.phase = Phase.TRACKING
                     self._buffer.clear()
@@ -159,21 +147,8 @@ class Recovery:
                 self.start()
                 return RecoveryStep(self.phase, Command.stop(), None, match)
             self._target = min(2 * self._target, self.config.max_sequence_keyframes)
-        self._drive(abs(self.creep.v_mps) * self.dt)
+        self._travel += abs(self.creep.v_mps) * self.dt
         return RecoveryStep(self.phase, self.creep)
-
-    def _drive(self, distance_m: float) -> None:
-        """Count ``distance_m`` driven (negative: a counted drive that did not happen)."""
-        self._travel = max(self._travel + distance_m, 0.0)
-        self._moved = max(self._moved + distance_m, 0.0)
-
-    def _fallback(self) -> int | None:
-        """Where a full sequence ambiguous over the whole map relocalizes: its best end node within reach of the
-        last trusted match (None without one)."""
-        if self._trusted is None:
-            return None
-        hops = int(np.ceil(self._moved / self.node_spacing)) + self.config.j_max
-        return self.localizer.match(np.stack(self._keyframes), self.localizer.nodes_within(self._trusted, hops)).node
 
 
 class ClosedLoopRecovery(Recovery):
@@ -220,11 +195,6 @@ class ClosedLoopRecovery(Recovery):
         self._route = list(reversed(self._trail))
         self._final = self._trail[0] if self._trail else None
         self._cycles = 0
-
-    def _fallback(self) -> None:
-        """The anchor, where the trail reaches it, is this machine's only fallback (its drive back along the
-        trail is the planner's, not counted)."""
-        return None
 
     def step(self, descriptor: np.ndarray, pose: Pose2D) -> RecoveryStep:
         """Advance the machine with the current view's descriptor and dead-reckoned pose (odometry frame)."""
