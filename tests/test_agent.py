@@ -38,16 +38,13 @@ def test_each_preset_runs_a_short_episode(name, predictor, options):
     assert record["success"] == (stopped and record["final_distance_m"] <= 1.0 and record["collisions"] == 0)
 
 
-def _short_episode(name, options, turned_rad=0.0, **env_options):
-    """(agent, env, first observation) of preset ``name`` on the short episode of seed 1, the robot's start
-    turned by ``turned_rad``."""
+def _short_episode(name, options, **env_options):
+    """(agent, env, first observation) of preset ``name`` on the short episode of seed 1."""
     from egonav.bench.runner import find_episode
     from egonav.sim.env import NavigationEnv
 
     config = preset(name)
     episode, world = find_episode("short", 1, options, make_descriptor(config.vpr))
-    x, y, yaw = episode.start_pose
-    episode = dataclasses.replace(episode, start_pose=(x, y, yaw + turned_rad))
     robot = options.robot
     env = NavigationEnv(world.scene, episode, robot, renderer=world.renderer, free=world.free, **env_options)
     agent = EgoNavAgent(config, robot.camera(), robot.mount())
@@ -110,24 +107,6 @@ def test_an_arrival_check_once_begun_goes_on_where_the_track_falls_back(options)
     obs, _ = env.step(command)
     _, second = agent.step(obs)
     assert not second.track.reached_goal and second.arrival is not None  # the check goes on
-
-
-def test_the_robot_faces_along_a_new_path_before_matching_along_it(options):
-    agent, env, obs = _short_episode("egonav", options, turned_rad=2.0)  # facing well away from Γ
-    traces = []
-    while len(traces) < 30:
-        command, trace = agent.step(obs)
-        traces.append(trace)
-        obs, _ = env.step(command)
-        if trace.track is not None:
-            break
-    turns = traces[:-1]  # in place, one way round
-    assert len(turns) >= 5 and all(t.command.v_mps == 0.0 for t in turns)
-    assert len({np.sign(t.command.omega_radps) for t in turns}) == 1
-    path = agent.tracker.path
-    node, ahead = agent.topomap.poses[path[0], :2], agent.topomap.poses[path[4], :2]
-    bearing = np.arctan2(*(ahead - node)[::-1])
-    assert abs(np.angle(np.exp(1j * (env.pose[2] - bearing)))) < 0.5  # then it faces the subgoal, within 30°
 
 
 def test_step_before_reset_and_bad_goal_are_refused(options):

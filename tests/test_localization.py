@@ -165,7 +165,7 @@ def test_recovery_gives_up_after_its_tries_and_stops():
     assert rec.step(d[13]).phase is Phase.FAILED
 
 
-def test_a_blocked_creep_turns_in_place_without_keyframes_then_gives_the_try_up_after_a_full_turn():
+def test_a_creep_turned_in_place_adds_no_keyframe_and_a_full_turn_gives_the_try_up():
     topomap = _aliased_chain()
     cfg = LocalizationConfig(backtrack_steps=1, sequence_keyframes=2, max_sequence_keyframes=4, max_recovery_tries=2,
                              keyframe_spacing_m=0.1, creep_speed_mps=0.1)
@@ -174,11 +174,14 @@ def test_a_blocked_creep_turns_in_place_without_keyframes_then_gives_the_try_up_
     d = topomap.descriptors.vectors
     for _ in range(6):  # 6 rad: less than a full turn
         assert rec.step(d[12]).command == rec.creep
-        turn = rec.blocked(1.0)
+        turn = rec.creep_instead(Command(0.0, 1.0))
         assert turn.phase is Phase.RELOCALIZING and turn.command == Command(0.0, 1.0)
     assert len(rec._keyframes) == 1  # the creeps that did not happen added no travel
+    assert rec.step(d[12]).command == rec.creep
+    assert rec.creep_instead(Command(0.1, 0.3)).command == Command(0.1, 0.3)  # steered: counts as driven
+    assert len(rec._keyframes) == 1 and rec.step(d[13]) is not None and len(rec._keyframes) == 2
     assert rec.step(d[12]).command == rec.creep and rec.tries == 1
-    gave_up = rec.blocked(1.0)  # past 2π within the try: the next try begins
+    gave_up = rec.creep_instead(Command(0.0, -1.0))  # past 2π within the try: the next try begins
     assert gave_up.command == Command.stop() and rec.tries == 2
 
 

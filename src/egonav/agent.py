@@ -17,7 +17,7 @@ from collections.abc import Callable
 import numpy as np
 
 from egonav.config import AgentConfig, preset, require_implemented
-from egonav.geometry import CameraMount, PinholeCamera, Pose2D, wrap_angle
+from egonav.geometry import CameraMount, PinholeCamera, Pose2D
 from egonav.localization import (
     TRACKERS,
     ClosedLoopRecovery,
@@ -31,7 +31,6 @@ from egonav.localization import (
 )
 from egonav.localization.arrival import ArrivalStep, GoalArrival
 from egonav.localization.goal import GoalMatch, find_goal_node
-from egonav.localization.recovery import turn_toward
 from egonav.observation import Command, Observation, Odometry
 from egonav.perception import make_segmenter
 from egonav.perception.base import Segmenter
@@ -137,7 +136,6 @@ class EgoNavAgent:
         self._last_odometry: Odometry | None = None
         self._dead_reckoned = Pose2D.identity()  # odometry (or the commands) integrated since the reset
         self._map_yaw_offset: float | None = None  # map heading − dead-reckoned heading, where a tracker estimates it
-        self._facing_yaw: float | None = None  # dead-reckoned heading to face along a new Γ before matching along it
         self._blocked_cycles = 0
         self._waiting_cycles = 0
         self.arrival.reset()
@@ -145,11 +143,9 @@ class EgoNavAgent:
         self._current: Observation | None = None
         self._reset_error = None
 
-    def _replan(self, node: int, descriptor: np.ndarray | None = None) -> None:
+    def _replan(self, node: int) -> None:
         """A new Γ from ``node``; a tracker that estimates the pose keeps the heading it had (with the
-        odometry since) instead of taking it again from a view. Where Γ comes from matching the current view
-        (``descriptor``) and the tracker's jump test reads matches of views along Γ (``filtering``, without a
-        pose estimate), the robot first turns to face along it."""
+        odometry since) instead of taking it again from a view."""
         path = self.topomap.shortest_path(node, self.goal, weight="hops")
         extra = {}
         if self.tracker is not None and self.tracker.estimates_pose and self._map_yaw_offset is not None:
@@ -159,29 +155,6 @@ class EgoNavAgent:
         if getattr(self.tracker, "needs_distances", False):
             self.tracker.distances = self._temporal_distances
         self.arrival.reset()
-        self._facing_yaw = None
-        if descriptor is not None and self.config.localization.filtering and not self.tracker.estimates_pose:
-            self._facing_yaw = self._dead_reckoned.yaw + self._heading_error_along(path, descriptor)
-
-    def _heading_error_along(self, path: np.ndarray, descriptor: np.ndarray) -> float:
-        """How far (rad, positive: to the left) the robot must turn to face Γ's subgoal from Γ's first node: the
-        bearing from that node to the subgoal node less the heading of the first node's view that best matches
-        the current image (the robot's heading in the map, as far as the views tell)."""
-        tm = self.topomap
-        node, ahead = int(path[0]), int(path[min(self.config.localization.lookahead_nodes, len(path) - 1)])
-        _, best = self.nodes.similarity_of_views(descriptor, self.nodes.views_of([node]))
-        heading = tm.views[int(best[0])].yaw
-        dx, dy = tm.poses[ahead, :2] - tm.poses[node, :2]
-        bearing = math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-6 else heading
-        return float(wrap_angle(bearing - heading))
-
-    def _face_along_path(self, obs: Observation, turn: Command, ms: dict, t0: float) -> tuple[Command, StepTrace]:
-        """Turn in place toward Γ's subgoal before the tracker matches views recorded along Γ: facing elsewhere,
-        the window's best match is noise, and a noisy match far ahead reads as a jump."""
-        ms["localization"] = 1e3 * (time.perf_counter() - t0)
-        self.recovery.record(turn)
-        self._last_command = turn
-        return turn, StepTrace(obs.time_s, Phase.TRACKING, turn, stage_ms=ms)
 
     # --------------------------------------------------------------------------------------- step
     def step(self, obs: Observation, *, now_s: float | None = None) -> tuple[Command, StepTrace]:
@@ -203,16 +176,10 @@ class EgoNavAgent:
         self._current = obs
         descriptor = self.vpr.describe([obs.rgb])[0]
         if self.tracker is None:
-            self._replan(self.localizer.match(descriptor[None]).node, descriptor)
+            self._replan(self.localizer.match(descriptor[None]).node)
         motion = self._motion(obs)
         if self.recovery.phase is not Phase.TRACKING:
             return self._recovering(descriptor, obs, ms, t0)
-        if self._facing_yaw is not None:
-            turn = turn_toward(float(wrap_angle(self._facing_yaw - self._dead_reckoned.yaw)),
-                               self.config.planner.max_yaw_rate_radps)
-            if turn is not None:
-                return self._face_along_path(obs, turn, ms, t0)
-            self._facing_yaw = None
         if self._turning_in_place() and self._last_track is not None and not self.tracker.estimates_pose:
             # views turned away from the route say nothing about progress along it: keep the match and
             # account for the commanded rotation instead
@@ -338,15 +305,15 @@ class EgoNavAgent:
 
     def _recovering(self, descriptor, obs, ms, t0, track=None) -> tuple[Command, StepTrace]:
         result = self._recovery_step(descriptor, obs)
-        if result.command == self.recovery.creep and not self._way_ahead_free(obs):
-            result = self.recovery.blocked(self.config.planner.max_yaw_rate_radps)
+        if result.command == self.recovery.creep:
+            result = self.recovery.creep_instead(self._creep_command(obs))
             if self.recovery.phase is Phase.BACKTRACKING:  # a full turn found no free way: the next try at once
                 result = self._recovery_step(descriptor, obs)
         ms["localization"] = 1e3 * (time.perf_counter() - t0)
         if result.phase is Phase.FAILED:
             return self._finish(obs, Command.stop(), ms, "recovery failed: localization lost", track)
         if result.relocalized_node is not None:
-            self._replan(result.relocalized_node, descriptor)
+            self._replan(result.relocalized_node)
             self.predictor.reset()
             self._pushed = None
         command = result.command or Command.stop()
@@ -367,12 +334,20 @@ class EgoNavAgent:
         plan = self.planner.plan(cloud, result.target, default_params(self.config.planner))
         return dataclasses.replace(result, command=self.follower.command(plan, result.target))
 
-    def _way_ahead_free(self, obs: Observation) -> bool:
-        cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, self.config.planner)
-        probe = self.planner.plan(cloud, np.array([self.config.localization.creep_probe_m, 0.0]),
-                                  default_params(self.config.planner))
+    def _creep_command(self, obs: Observation) -> Command:
+        """The recovery's creep: along the planner's free path toward ``creep_probe_m`` straight ahead, at the
+        creep speed; where no path is free, an in-place turn toward the more open side (a straight creep once a
+        curved path was free drove into the obstacle it curved around)."""
+        loc, planner = self.config.localization, self.config.planner
+        target = np.array([loc.creep_probe_m, 0.0])
+        cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, planner)
+        plan = self.planner.plan(cloud, target, dataclasses.replace(default_params(planner),
+                                                                    speed_mps=loc.creep_speed_mps))
         self.planner.reset()
-        return probe.status == "path"
+        if plan.status == "path":
+            return self.follower.command(plan, target, stop_at_end=False)
+        side = (plan.escape_sign if plan.status == "blocked" else 0.0) or 1.0
+        return Command(0.0, side * planner.max_yaw_rate_radps)
 
     def _backing_away(self, plan, people: People) -> Command | None:
         """Reverse when no path is free and a person closes in, as far as the way back is known (None: follow

@@ -19,20 +19,7 @@ from egonav.localization.sequence import SequenceLocalizer, SequenceMatch
 from egonav.observation import Command
 from egonav.trace import Phase
 
-__all__ = ["ClosedLoopRecovery", "Recovery", "RecoveryStep", "turn_toward"]
-
-HEADING_TOLERANCE_RAD = 0.15
-"""A heading turned to within this (rad) is faced."""
-TURN_GAIN = 1.5
-"""rad/s of in-place turn per rad of heading error."""
-
-
-def turn_toward(error_rad: float, max_rate_radps: float = 1.0) -> Command | None:
-    """The in-place turn that reduces a heading error (rad; positive: turn left), or None once it is within
-    :data:`HEADING_TOLERANCE_RAD`."""
-    if abs(error_rad) <= HEADING_TOLERANCE_RAD:
-        return None
-    return Command(0.0, float(np.clip(TURN_GAIN * error_rad, -max_rate_radps, max_rate_radps)))
+__all__ = ["ClosedLoopRecovery", "Recovery", "RecoveryStep"]
 
 
 @dataclass(frozen=True)
@@ -56,8 +43,8 @@ class Recovery:
     kept as a keyframe whenever the replayed motion has covered ``keyframe_spacing_m``. When the buffer is
     empty, RELOCALIZING matches the keyframes against the whole map; an ambiguous match creeps forward
     slowly collecting more keyframes (up to ``max_sequence_keyframes``; the agent checks that the way
-    ahead is free and calls :meth:`blocked` otherwise, which turns in place until it is, for at most one
-    full turn per try). When the search is restricted to the neighbourhood
+    ahead is free, steers the creep along a free path and reports it by :meth:`creep_instead`, turning in
+    place where no path is free, for at most one full turn per try). When the search is restricted to the neighbourhood
     of the last trusted match (``recovery_radius_hops`` > 0), the best end node of a full sequence is kept
     even without the margin. Success returns to TRACKING with the recovered node; a try that ends
     ambiguous counts against ``max_recovery_tries``, after which the phase is FAILED and the agent stops.
@@ -95,15 +82,16 @@ class Recovery:
         self._keyframes, self._travel, self._target = [], 0.0, self.config.sequence_keyframes
         self._turned = 0.0  # turned in place (rad) this try because the creep was blocked
 
-    def blocked(self, turn_rate_radps: float) -> RecoveryStep:
-        """The creep's way ahead is blocked: turn in place at ``turn_rate_radps`` (rad/s) instead. This cycle's
-        creep did not happen, so it adds no travel and no keyframe; after a full turn within one try without a
-        free way ahead, the try cannot go on (:meth:`abandon`)."""
-        self._travel = max(self._travel - abs(self.creep.v_mps) * self.dt, 0.0)
-        self._turned += abs(turn_rate_radps) * self.dt
-        if self._turned > 2 * np.pi:
-            return self.abandon()
-        return RecoveryStep(self.phase, Command(0.0, turn_rate_radps))
+    def creep_instead(self, command: Command) -> RecoveryStep:
+        """The agent executes ``command`` in place of this cycle's creep (steering along a free path, or turning in
+        place where none is free): the keyframes' travel counts its speed, not the creep's; after in-place turns
+        adding up to a full turn within one try, the try cannot go on (:meth:`abandon`)."""
+        self._travel = max(self._travel + (abs(command.v_mps) - abs(self.creep.v_mps)) * self.dt, 0.0)
+        if abs(command.v_mps) < 1e-3:
+            self._turned += abs(command.omega_radps) * self.dt
+            if self._turned > 2 * np.pi:
+                return self.abandon()
+        return RecoveryStep(self.phase, command)
 
     def abandon(self) -> RecoveryStep:
         """The current try cannot go on (the way ahead is blocked): begin the next try, or fail."""
@@ -166,6 +154,8 @@ class ClosedLoopRecovery(Recovery):
     """
 
     REACH_M = 0.15  # a trail pose this close is reached
+    HEADING_TOLERANCE_RAD = 0.15  # facing the recorded heading within this starts relocalization
+    TURN_GAIN = 1.5  # rad/s per rad of heading error while facing the recorded heading
 
     def __init__(self, localizer: SequenceLocalizer, config: LocalizationConfig, *, control_period_s: float) -> None:
         super().__init__(localizer, config, control_period_s=control_period_s)
@@ -210,9 +200,8 @@ class ClosedLoopRecovery(Recovery):
                 local = pose.inverse() @ self._route[0]
                 return RecoveryStep(self.phase, None, target=np.array([local.x, local.y]))
             error = float(wrap_angle(self._final.yaw - pose.yaw)) if self._final is not None else 0.0
-            turn = turn_toward(error)
-            if turn is not None:
-                return RecoveryStep(self.phase, turn)
+            if abs(error) > self.HEADING_TOLERANCE_RAD:
+                return RecoveryStep(self.phase, Command(0.0, float(np.clip(self.TURN_GAIN * error, -1.0, 1.0))))
             self.phase = Phase.RELOCALIZING
             self._keyframes, self._travel = [], 0.0
         if not self._keyframes or self._travel >= self.spacing:
