@@ -175,8 +175,9 @@ class LocalizationConfig(StageConfig):
                                          source="our choice", lo=1.0, hi=3600.0)
     creep_speed_mps: float = param(0.1, doc="forward speed while recovery collects more keyframes", unit="m/s",
                                    source="our choice (half of V0)", lo=0.0, lo_open=True, hi=1.0)
-    creep_probe_m: float = param(0.6, doc="recovery creeps along the planner's free path toward this far straight ahead (none free: it turns in place)",
-                                 unit="m", source="our choice", lo=0.0, lo_open=True, hi=5.0)
+    creep_probe_m: float = param(0.6, doc="recovery creeps along the planner's free path toward this far straight "
+                                 "ahead (none free: it turns in place)", unit="m", source="our choice", lo=0.0,
+                                 lo_open=True, hi=5.0)
 
     bayes_delta: float = param(10.0, doc="bayes: likelihood ratio δ between a 2.5th- and a 97.5th-percentile match "
                                "(λ = ln δ / (q97.5 − q2.5) of the first query's distances)",

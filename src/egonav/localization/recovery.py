@@ -42,10 +42,10 @@ class Recovery:
     switches to BACKTRACKING: each cycle replays the newest buffered command negated, and the view is
     kept as a keyframe whenever the replayed motion has covered ``keyframe_spacing_m``. When the buffer is
     empty, RELOCALIZING matches the keyframes against the whole map; an ambiguous match creeps forward
-    slowly collecting more keyframes (up to ``max_sequence_keyframes``; the agent checks that the way
-    ahead is free, steers the creep along a free path and reports it by :meth:`creep_instead`, turning in
-    place where no path is free, for at most one full turn per try). When the search is restricted to the neighbourhood
-    of the last trusted match (``recovery_radius_hops`` > 0), the best end node of a full sequence is kept
+    slowly collecting more keyframes (up to ``max_sequence_keyframes``; the agent steers the creep along a
+    free path, or turns in place where none is free, and reports it by :meth:`creep_instead`; in-place
+    turns of a full circle end the try). When the search is restricted to the neighbourhood of the last
+    trusted match (``recovery_radius_hops`` > 0), the best end node of a full sequence is kept
     even without the margin. Success returns to TRACKING with the recovered node; a try that ends
     ambiguous counts against ``max_recovery_tries``, after which the phase is FAILED and the agent stops.
     """
@@ -94,7 +94,8 @@ class Recovery:
         return RecoveryStep(self.phase, command)
 
     def abandon(self) -> RecoveryStep:
-        """The current try cannot go on (the way ahead is blocked): begin the next try, or fail."""
+        """The current try cannot go on (its creep turned a full circle without a free way): begin the next try,
+        or fail."""
         self.phase = Phase.TRACKING
         self.start()
         return RecoveryStep(self.phase, Command.stop())
