@@ -177,12 +177,21 @@ def test_a_creep_turned_in_place_adds_no_keyframe_and_a_full_turn_gives_the_try_
         turn = rec.creep_instead(Command(0.0, 1.0))
         assert turn.phase is Phase.RELOCALIZING and turn.command == Command(0.0, 1.0)
     assert len(rec._keyframes) == 1  # the creeps that did not happen added no travel
-    assert rec.step(d[12]).command == rec.creep
-    assert rec.creep_instead(Command(0.1, 0.3)).command == Command(0.1, 0.3)  # steered: counts as driven
-    assert len(rec._keyframes) == 1 and rec.step(d[13]) is not None and len(rec._keyframes) == 2
     assert rec.step(d[12]).command == rec.creep and rec.tries == 1
     gave_up = rec.creep_instead(Command(0.0, -1.0))  # past 2π within the try: the next try begins
     assert gave_up.command == Command.stop() and rec.tries == 2
+
+
+def test_a_creep_steered_along_a_free_path_counts_as_driven():
+    topomap = _aliased_chain()
+    cfg = LocalizationConfig(backtrack_steps=1, sequence_keyframes=4, keyframe_spacing_m=0.1, creep_speed_mps=0.1)
+    rec = Recovery(SequenceLocalizer(topomap, NodeDescriptors(topomap, "test", 64), cfg), cfg, control_period_s=1.0)
+    rec.start()
+    d = topomap.descriptors.vectors
+    assert rec.step(d[12]).command == rec.creep
+    assert rec.creep_instead(Command(0.1, 0.3)).command == Command(0.1, 0.3)
+    rec.step(d[13])
+    assert len(rec._keyframes) == 2  # 0.1 m driven: the next view is a keyframe
 
 
 def _closed_loop(**config):
