@@ -94,8 +94,8 @@ class Recovery:
         return RecoveryStep(self.phase, command)
 
     def abandon(self) -> RecoveryStep:
-        """The current try cannot go on (its creep turned a full circle without a free way): begin the next try,
-        or fail."""
+        """The current try cannot go on (its creep turned a full circle without a free way, or a closed-loop try
+        ran out of time): begin the next try, or fail."""
         self.phase = Phase.TRACKING
         self.start()
         return RecoveryStep(self.phase, Command.stop())
