@@ -39,6 +39,7 @@ from egonav.planner.avoidance import People, PeopleAwareness
 from egonav.planner.direct import pd_command
 from egonav.planner.falco import FalcoPlanner, obstacle_cloud
 from egonav.planner.follower import PathFollower
+from egonav.planner.memory import ObstacleMemory
 from egonav.planner.modulation import default_params, modulate
 from egonav.prediction import make_predictor
 from egonav.prediction.base import SubgoalQuery, WaypointPredictor
@@ -72,6 +73,7 @@ class EgoNavAgent:
         self.segmenter = segmenter or make_segmenter(config.perception, camera, mount)
         self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
         self.follower = PathFollower(config.planner, control_period_s)
+        self.obstacles = ObstacleMemory(config.planner)
         self.awareness = PeopleAwareness(config.avoidance, config.planner.robot_radius_m,
                                          control_period_s=control_period_s) if config.avoidance.enabled else None
         self.tracker_factory = tracker_factory or functools.partial(TRACKERS.make, config.localization.tracker)
@@ -128,6 +130,8 @@ class EgoNavAgent:
         self.predictor.reset()
         self.segmenter.reset()
         self.planner.reset()
+        self.obstacles.reset()
+        self._cloud: tuple[Observation, np.ndarray] | None = None  # the cycle's obstacle cloud, memory merged
         self.follower.reset()
         self.guard.reset()
         if self.awareness is not None:
@@ -304,6 +308,8 @@ class EgoNavAgent:
         return abs(c.v_mps) < loc.turn_max_speed_mps and abs(c.omega_radps) > loc.turn_min_rate_radps
 
     def _recovering(self, descriptor, obs, ms, t0, track=None) -> tuple[Command, StepTrace]:
+        if self.config.planner.kind == "falco":
+            self._obstacle_cloud(obs)  # the memory sees the frames of a backtrack too
         result = self._recovery_step(descriptor, obs)
         if result.command == self.recovery.creep:
             result = self.recovery.creep_instead(self._creep_command(obs))
@@ -330,9 +336,17 @@ class EgoNavAgent:
         result = self.recovery.step(descriptor, self._dead_reckoned)
         if result.target is None:
             return result
-        cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, self.config.planner)
-        plan = self.planner.plan(cloud, result.target, default_params(self.config.planner))
+        plan = self.planner.plan(self._obstacle_cloud(obs), result.target, default_params(self.config.planner))
         return dataclasses.replace(result, command=self.follower.command(plan, result.target))
+
+    def _obstacle_cloud(self, obs: Observation) -> np.ndarray:
+        """The planner's obstacle points for ``obs`` (base frame): its depth's cloud with the remembered points it
+        cannot see (``planner.memory_s``); computed once per observation."""
+        if self._cloud is None or self._cloud[0] is not obs:
+            cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, self.config.planner)
+            self._cloud = obs, self.obstacles.merge(cloud, obs.depth, obs.camera, obs.mount, self._dead_reckoned,
+                                                    obs.time_s)
+        return self._cloud[1]
 
     def _creep_command(self, obs: Observation) -> Command:
         """The recovery's creep: along the planner's free path toward ``creep_probe_m`` straight ahead, at the
@@ -340,8 +354,7 @@ class EgoNavAgent:
         curved path was free drove into the obstacle it curved around)."""
         loc, planner = self.config.localization, self.config.planner
         target = np.array([loc.creep_probe_m, 0.0])
-        cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, planner)
-        plan = self.planner.plan(cloud, target, dataclasses.replace(default_params(planner),
+        plan = self.planner.plan(self._obstacle_cloud(obs), target, dataclasses.replace(default_params(planner),
                                                                     speed_mps=loc.creep_speed_mps))
         self.planner.reset()
         if plan.status == "path":
@@ -404,7 +417,7 @@ class EgoNavAgent:
                                             c.planner, c.modulation)
             else:
                 params, g_c, g_d = default_params(c.planner), 0.0, 0.0
-            cloud = obstacle_cloud(obs.depth, obs.camera, obs.mount, c.planner)
+            cloud = self._obstacle_cloud(obs)
             people = self.awareness.observe(grid, obs.time_s, self._dead_reckoned) if self.awareness else None
             # the registered goal view and the goal node are places to stop; a waypoint toward another subgoal,
             # predicted afresh every cycle, is a direction

@@ -45,6 +45,11 @@ class PlannerConfig(StageConfig):
                                   unit="deg", source="our choice", lo=0.0, hi=30.0)
     blind_range_m: float = param(0.35, doc="path samples nearer than this are exempt from the field-of-view test",
                                  unit="m", source="our choice (the footprint itself)", lo=0.0, hi=2.0)
+    memory_s: float = param(10.0, doc="obstacle points that left the camera's view (beside, behind or below it) are "
+                            "kept this long in the odometry frame and block paths like seen ones (0: the current "
+                            "frame only, the paper's P_c^t)", unit="s",
+                            source="our choice (Falco plans on an accumulated terrain map; a turn past a bed's "
+                            "corner takes 6–8 s from the last sight of it)", lo=0.0, hi=120.0)
     goal_sigma_m: float = param(0.5, doc="width of the distance term of a path's goal likelihood", unit="m",
                                 source="our choice (the paper's 'endpoints closer to w*')", lo=0.01, hi=10.0)
     direction_weight: float = param(0.02, doc="Falco's dirWeight: the direction factor is 0 at 50° off the goal",
