@@ -151,3 +151,19 @@ def test_only_egonav_plus_avoid_hands_tracked_people_to_its_planner(options):
             assert trace.plan is not None
             assert isinstance(trace.people, People) if tracks else trace.people is None
             obs, _ = env.step(command)
+
+
+def test_the_falco_planner_plans_on_the_frame_and_what_it_remembers(options):
+    agent, env, obs = _short_episode("egonav", options)
+    for _ in range(3):
+        command, trace = agent.step(obs)
+        obs, _ = env.step(command)
+    remembered = agent.obstacles.size
+    assert remembered > 0
+    plain, env, obs = _short_episode("placenav", options)  # GNM's own controller: no cloud, nothing remembered
+    for _ in range(3):
+        command, _ = plain.step(obs)
+        obs, _ = env.step(command)
+    assert plain.obstacles.size == 0
+    agent.reset(agent.topomap, agent.goal)
+    assert agent.obstacles.size == 0

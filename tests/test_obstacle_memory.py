@@ -1,0 +1,117 @@
+"""The planner's short-term obstacle memory: what it recalls, in which frame, and what it forgets."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from egonav.geometry import CameraMount, PinholeCamera, Pose2D
+from egonav.planner import PlannerConfig
+from egonav.planner.memory import ObstacleMemory
+
+CAMERA = PinholeCamera.from_fov(32, 24, 90.0)
+MOUNT = CameraMount(height_m=0.88, pitch_down_deg=20.0)
+POINT = np.array([[1.0, 0.0, 0.3]], dtype=np.float32)  # 1 m ahead, 0.3 m high: in view of the mount above
+EMPTY = np.zeros((0, 3), dtype=np.float32)
+
+
+def _depth(value: float) -> np.ndarray:
+    return np.full((CAMERA.height, CAMERA.width), value, dtype=np.float32)
+
+
+def _pixel_depth(point_base: np.ndarray) -> tuple[int, int, float]:
+    """(row, column, planar depth) of a base-frame point in CAMERA."""
+    optical = (point_base - MOUNT.base_t_optical()) @ MOUNT.base_R_optical()
+    u, v = CAMERA.project(optical[None])[0]
+    return int(round(v)), int(round(u)), float(optical[2])
+
+
+def _remember(memory: ObstacleMemory, cloud=POINT) -> None:
+    memory.merge(cloud, _depth(np.nan), CAMERA, MOUNT, Pose2D.identity(), 0.0)
+
+
+def test_point_in_view_projects_into_the_image():
+    row, column, depth = _pixel_depth(POINT[0])
+    assert 0 <= row < CAMERA.height and 0 <= column < CAMERA.width and depth > 0
+
+
+def test_without_memory_the_cloud_is_the_frames_own():
+    memory = ObstacleMemory(PlannerConfig(memory_s=0.0))
+    _remember(memory)
+    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(0.0, 0.0, math.pi / 2), 1.0)
+    assert merged.shape == (0, 3) and memory.size == 0
+
+
+def test_a_point_beside_the_robot_after_a_left_turn_is_recalled_on_its_right():
+    memory = ObstacleMemory(PlannerConfig())
+    _remember(memory)
+    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(0.0, 0.0, math.pi / 2), 1.0)
+    np.testing.assert_allclose(merged, [[0.0, -1.0, 0.3]], atol=1e-6)  # 90° left: what was ahead is on the right
+
+
+def test_a_point_is_recalled_relative_to_the_robot_after_it_drove_on():
+    memory = ObstacleMemory(PlannerConfig())
+    _remember(memory, np.array([[0.5, 0.6, 0.3]], dtype=np.float32))
+    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(0.5, 0.0, 0.0), 1.0)
+    np.testing.assert_allclose(merged, [[0.0, 0.6, 0.3]], atol=1e-6)  # now straight beside it, out of view
+
+
+def test_the_frame_that_sees_through_a_point_forgets_it():
+    memory = ObstacleMemory(PlannerConfig())
+    _remember(memory)
+    row, column, depth = _pixel_depth(POINT[0])
+    frame = _depth(np.nan)
+    frame[row, column] = depth + 1.0  # the camera sees the floor or a wall beyond where the point was
+    merged = memory.merge(EMPTY, frame, CAMERA, MOUNT, Pose2D.identity(), 0.2)
+    assert merged.shape == (0, 3) and memory.size == 0
+
+
+def test_a_point_hidden_behind_a_nearer_surface_is_kept():
+    memory = ObstacleMemory(PlannerConfig())
+    _remember(memory)
+    row, column, depth = _pixel_depth(POINT[0])
+    frame = _depth(np.nan)
+    frame[row, column] = depth - 0.5
+    merged = memory.merge(EMPTY, frame, CAMERA, MOUNT, Pose2D.identity(), 0.2)
+    np.testing.assert_allclose(merged, POINT)
+
+
+def test_a_pixel_without_valid_depth_keeps_the_point():
+    memory = ObstacleMemory(PlannerConfig())
+    _remember(memory)
+    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D.identity(), 0.2)
+    np.testing.assert_allclose(merged, POINT)
+
+
+@pytest.mark.parametrize("age_s, kept", [(10.0, True), (10.01, False)])
+def test_a_point_is_kept_for_memory_s_since_it_was_last_seen(age_s, kept):
+    memory = ObstacleMemory(PlannerConfig(memory_s=10.0))
+    _remember(memory)
+    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(0.0, 0.0, math.pi), age_s)
+    assert len(merged) == int(kept)
+
+
+def test_a_point_beyond_the_horizon_is_forgotten():
+    memory = ObstacleMemory(PlannerConfig(horizon_r0_m=3.0))
+    _remember(memory)
+    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(-2.5, 0.0, 0.0), 1.0)
+    assert merged.shape == (0, 3)  # 3.5 m ahead now
+
+
+def test_the_current_cloud_comes_first_and_is_remembered_with_its_time():
+    memory = ObstacleMemory(PlannerConfig(memory_s=1.0))
+    _remember(memory)
+    new = np.array([[0.2, 0.5, 0.4]], dtype=np.float32)
+    merged = memory.merge(new, _depth(np.nan), CAMERA, MOUNT, Pose2D.identity(), 0.5)
+    np.testing.assert_allclose(merged, np.concatenate([new, POINT]))
+    later = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D.identity(), 1.4)
+    np.testing.assert_allclose(later, new)  # the first point is 1.4 s old, the second 0.9 s
+
+
+def test_reset_forgets_everything():
+    memory = ObstacleMemory(PlannerConfig())
+    _remember(memory)
+    memory.reset()
+    assert memory.size == 0
