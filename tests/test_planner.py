@@ -134,31 +134,6 @@ def test_never_a_path_it_found_blocked(seed):
     assert _min_distance(plan.path, near) > planner.clearance_m(plan.params.scale) - CFG.cell_m * math.sqrt(2)
 
 
-def test_a_point_beside_the_robot_blocks_only_the_paths_that_close_in_on_it():
-    """0.22 m to the right, within the 0.28 m clearance (only the obstacle memory sees there): the robot may drive
-    on or away, and the path it takes never comes nearer to the point than the robot stands now."""
-    beside = np.array([[0.0, -0.22, 0.3]])
-    plan = FalcoPlanner(CFG, 90.0).plan(beside, np.array([2.0, -0.5]), DEFAULT)
-    assert plan.status == "path"
-    assert _min_distance(plan.path, beside) > 0.22 - CFG.cell_m
-
-
-def test_a_point_just_ahead_still_blocks_every_path():
-    plan = FalcoPlanner(CFG, 90.0).plan(np.array([[0.2, 0.0, 0.3]]), np.array([2.0, 0.0]), PlannerParams(1.0, 1, 3.0, 0.5))
-    assert plan.status == "blocked"
-
-
-@pytest.mark.parametrize("seed", range(5))
-def test_no_path_closes_in_on_a_point_within_the_clearance(seed):
-    rng = np.random.default_rng(seed)
-    bearing, distance = rng.uniform(-math.pi, math.pi, 3), rng.uniform(0.19, 0.27, 3)
-    points = np.column_stack([distance * np.cos(bearing), distance * np.sin(bearing), np.full(3, 0.3)])
-    plan = FalcoPlanner(CFG, 90.0).plan(points, np.array([2.0, rng.uniform(-1, 1)]), PlannerParams(1.0, 1, 3.0, 0.5))
-    if plan.status == "path":
-        for point, now in zip(points, distance):
-            assert _min_distance(plan.path, point[None]) > now - CFG.cell_m * math.sqrt(2)
-
-
 def test_hysteresis_keeps_the_last_group_on_a_near_tie():
     planner = FalcoPlanner(CFG, 90.0)
     first = planner.plan(np.zeros((0, 3)), np.array([2.0, 0.05]), DEFAULT)

@@ -219,15 +219,8 @@ class FalcoPlanner:
         j = np.floor((pts[:, 1] - grid.y_min) / grid.resolution_m).astype(np.int64)
         inside = (i >= 0) & (i < grid.rows) & (j >= 0) & (j < grid.cols)
         cells, counts = np.unique(i[inside] * grid.cols + j[inside], return_counts=True)
-        counts = counts.astype(np.float32)
-        rows = lookup.near_row[cells]
-        near = rows >= 0  # cells beside the robot block only the paths that close in on them
-        blocked = np.zeros(len(lookup.group), dtype=np.float32)
-        if (~near).any():
-            blocked += np.asarray(lookup.path_cells[:, cells[~near]] @ counts[~near]).ravel()
-        if near.any():
-            blocked += counts[near] @ lookup.near_blocks[rows[near]]
-        free = (blocked < params.tolerance) & lookup.in_view
+        blocked = lookup.path_cells[:, cells] @ counts.astype(np.float32) if len(cells) else np.zeros(len(lookup.group))
+        free = (np.asarray(blocked).ravel() < params.tolerance) & lookup.in_view
         if people is not None and avoidance is not None and len(people):
             free &= ~paths_crossed(lookup.samples, lookup.arc_m, people, params.speed_mps, self.clearance_m(scale), avoidance)
         k = min(int(np.searchsorted(lookup.ranges, min(rho, lookup.ranges[-1]))), len(lookup.ranges) - 1)

@@ -21,7 +21,7 @@ from functools import lru_cache
 
 import numpy as np
 from scipy.interpolate import CubicSpline
-from scipy.sparse import coo_matrix, csc_matrix, diags
+from scipy.sparse import coo_matrix, csc_matrix
 
 from egonav.geometry import GridSpec
 
@@ -65,12 +65,7 @@ class PathLookup:
         ranges: (M,) range of each sample along r (m); arc_m: (K·343, M) arc length from the origin to each
         sample (m); heading_deg: (K·343, M) path direction at each sample;
         in_view: (K·343,) paths that stay inside the field of view; group: (K·343,) group id 0…6;
-        candidate: (K·343,) the (rotation, group) candidate of each path, rotation · 7 + group;
-        near_row: (cells,) int32, for a cell within the clearance of the robot's own position its row of
-        ``near_blocks``, else −1; near_blocks: (near cells, K·343) bool, the paths that bring the robot nearer to
-        that cell's centre than it stands now (by more than half a cell): a point beside the robot, which only
-        the obstacle memory knows of, blocks the paths that close in on it, not every path (``path_cells`` has
-        no entries for these cells).
+        candidate: (K·343,) the (rotation, group) candidate of each path, rotation · 7 + group.
     """
 
     scale: float
@@ -84,8 +79,6 @@ class PathLookup:
     in_view: np.ndarray
     group: np.ndarray
     candidate: np.ndarray
-    near_row: np.ndarray
-    near_blocks: np.ndarray
 
     @property
     def num_candidates(self) -> int:
@@ -154,33 +147,8 @@ def _build_lookup(scale: float, clearance_m: float, cell_m: float, hfov_deg: flo
     rows = np.broadcast_to(np.arange(num_cells)[:, None], ni.shape)[ok]
     dilation = coo_matrix((np.ones(rows.size, dtype=np.float32), (rows, (ni * grid.cols + nj)[ok])),
                           shape=(num_cells, num_cells)).tocsr()
-    path_cells = (incidence @ dilation).tocsr()  # (paths, cells): > 0 where the cell is within the clearance
+    path_cells = (incidence @ dilation).tocsc()  # (paths, cells): > 0 where the cell is within the clearance
     path_cells.data[:] = 1.0
-    near_row, near_blocks = _near_cells(samples, ranges, grid, clearance_m, cell_m)
-    path_cells = (path_cells @ diags((near_row < 0).astype(np.float32))).tocsc()
-    path_cells.eliminate_zeros()
     group = np.tile(groups, len(rotations))
     candidate = np.repeat(np.arange(len(rotations)), len(groups)) * NUM_GROUPS + group
-    return PathLookup(scale, rotations, grid, path_cells, samples, ranges, arc, heading, in_view, group, candidate,
-                      near_row, near_blocks)
-
-
-def _near_cells(samples: np.ndarray, ranges: np.ndarray, grid: GridSpec, clearance_m: float,
-                cell_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """The cells within ``clearance_m`` of the robot's own cell (the cells every path's first sample blocks on; as
-    ``near_row``, −1 elsewhere) and, per such cell, the paths whose samples come nearer to its centre than the robot's origin is, less half a cell."""
-    origin = grid.cell_of(np.zeros(2))
-    r = int(math.ceil(clearance_m / cell_m))
-    di, dj = (d.ravel() for d in np.mgrid[-r:r + 1, -r:r + 1])
-    near = (di * cell_m) ** 2 + (dj * cell_m) ** 2 <= clearance_m**2  # the cells the origin's sample dilates to
-    centres = grid.centre_of(np.stack([origin[0] + di[near], origin[1] + dj[near]], axis=1))
-    d0 = np.hypot(centres[:, 0], centres[:, 1])
-    flat = (origin[0] + di[near]) * grid.cols + origin[1] + dj[near]
-    within = samples[:, : int(np.searchsorted(ranges, 2.0 * clearance_m, side="right")) + 1]
-    blocks = np.zeros((len(centres), len(samples)), dtype=bool)
-    for k, (centre, now) in enumerate(zip(centres, d0)):
-        nearest = np.hypot(within[..., 0] - centre[0], within[..., 1] - centre[1]).min(axis=1)
-        blocks[k] = nearest < now - 0.5 * cell_m
-    near_row = np.full(grid.rows * grid.cols, -1, dtype=np.int32)
-    near_row[flat] = np.arange(len(flat), dtype=np.int32)
-    return near_row, blocks
+    return PathLookup(scale, rotations, grid, path_cells, samples, ranges, arc, heading, in_view, group, candidate)
