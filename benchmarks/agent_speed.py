@@ -23,6 +23,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 CONFIGS = (
     ("egonav, map-poses", "egonav", {}),
+    ("egonav, map-poses, current frame only (planner.memory_s 0)", "egonav", {"planner.memory_s": 0.0}),
     ("egonav, gnm-sim on torch", "egonav", {"prediction.predictor": "gnm-sim", "prediction.runtime": "torch"}),
     ("egonav, gnm-sim on onnxruntime", "egonav", {"prediction.predictor": "gnm-sim", "prediction.runtime": "onnxruntime"}),
     ("egonav, vpr-sim + gnm-sim on onnxruntime", "egonav", {"prediction.predictor": "gnm-sim", "vpr.backend": "vpr-sim"}),
