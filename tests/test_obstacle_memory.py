@@ -13,7 +13,7 @@ from egonav.planner.memory import ObstacleMemory
 
 CAMERA = PinholeCamera.from_fov(32, 24, 90.0)
 MOUNT = CameraMount(height_m=0.88, pitch_down_deg=20.0)
-POINT = np.array([[1.0, 0.0, 0.3]], dtype=np.float32)  # 1 m ahead, 0.3 m high: in view of the mount above
+POINT = np.array([[0.8, 0.0, 0.3]], dtype=np.float32)  # 0.8 m ahead, 0.3 m high: in view of the mount above
 EMPTY = np.zeros((0, 3), dtype=np.float32)
 
 
@@ -48,7 +48,7 @@ def test_a_point_beside_the_robot_after_a_left_turn_is_recalled_on_its_right():
     memory = ObstacleMemory(PlannerConfig())
     _remember(memory)
     merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(0.0, 0.0, math.pi / 2), 1.0)
-    np.testing.assert_allclose(merged, [[0.0, -1.0, 0.3]], atol=1e-6)  # 90° left: what was ahead is on the right
+    np.testing.assert_allclose(merged, [[0.0, -0.8, 0.3]], atol=1e-6)  # 90° left: what was ahead is on the right
 
 
 def test_a_point_is_recalled_relative_to_the_robot_after_it_drove_on():
@@ -93,11 +93,12 @@ def test_a_point_is_kept_for_memory_s_since_it_was_last_seen(age_s, kept):
     assert len(merged) == int(kept)
 
 
-def test_a_point_beyond_the_horizon_is_forgotten():
-    memory = ObstacleMemory(PlannerConfig(horizon_r0_m=3.0))
+@pytest.mark.parametrize("backed_m, kept", [(0.15, True), (0.25, False)])
+def test_only_points_within_memory_range_m_are_recalled(backed_m, kept):
+    memory = ObstacleMemory(PlannerConfig(memory_range_m=1.0))
     _remember(memory)
-    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(-2.5, 0.0, 0.0), 1.0)
-    assert merged.shape == (0, 3)  # 3.5 m ahead now
+    merged = memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D(-backed_m, 0.0, 0.0), 1.0)
+    assert len(merged) == int(kept)  # 0.95 m ahead now, or 1.05 m
 
 
 def test_the_current_cloud_comes_first_and_is_remembered_with_its_time():

@@ -50,6 +50,10 @@ class PlannerConfig(StageConfig):
                             "frame only, the paper's P_c^t)", unit="s",
                             source="our choice (Falco plans on an accumulated terrain map; a turn past a bed's "
                             "corner takes 6–8 s from the last sight of it)", lo=0.0, hi=120.0)
+    memory_range_m: float = param(1.0, doc="remembered points farther than this from the robot are dropped: the memory "
+                                  "keeps the body's surroundings, beyond them the frame decides", unit="m",
+                                  source="our choice (the blind range 0.35 m plus the clearance 0.28 m at S = 1, "
+                                  "rounded up)", lo=0.0, hi=50.0)
     goal_sigma_m: float = param(0.5, doc="width of the distance term of a path's goal likelihood", unit="m",
                                 source="our choice (the paper's 'endpoints closer to w*')", lo=0.01, hi=10.0)
     direction_weight: float = param(0.02, doc="Falco's dirWeight: the direction factor is 0 at 50° off the goal",

@@ -8,7 +8,8 @@ registered scans); with a depth camera the reference notes that a short-term loc
 
 :class:`ObstacleMemory` keeps the points of the last ``memory_s`` seconds in the odometry frame (the agent's
 dead-reckoned pose) and, every cycle, adds to the current cloud the remembered points the current frame cannot
-see: outside the image, or hidden behind a nearer surface, or under a pixel without valid depth. A remembered
+see: outside the image, or hidden behind a nearer surface, or under a pixel without valid depth, as long as they
+lie within ``memory_range_m`` of the robot (the body's surroundings; farther out the frame decides). A remembered
 point the current frame sees through (its pixel's depth reaches it or beyond) is forgotten: the frame is
 authoritative where it looks, so an obstacle that moved away (a person) is cleared as soon as the camera looks
 there again. ``memory_s = 0`` plans on the current frame alone, as the paper's P_c^t.
@@ -55,7 +56,7 @@ class ObstacleMemory:
         if self.size:
             xy = odom_T_base.inverse().apply(self._odom_xy)
             points = np.column_stack([xy, self._z]).astype(np.float32)
-            keep = ((time_s - self._seen_s <= c.memory_s) & (np.abs(xy).max(axis=1) < c.horizon_r0_m)
+            keep = ((time_s - self._seen_s <= c.memory_s) & (np.hypot(xy[:, 0], xy[:, 1]) < c.memory_range_m)
                     & ~_seen_through(points, depth, camera, mount, 2.0 * c.cell_m))
             recalled = points[keep]
         self._odom_xy = np.concatenate([odom_T_base.apply(cloud[:, :2].astype(float)), self._odom_xy[keep]])
