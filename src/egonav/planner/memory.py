@@ -75,8 +75,7 @@ def _seen_through(points: np.ndarray, depth: np.ndarray, camera: PinholeCamera, 
     ahead = z > 1e-3
     if not ahead.any():
         return seen
-    u = np.rint(camera.fx * optical[ahead, 0] / z[ahead] + camera.cx)
-    v = np.rint(camera.fy * optical[ahead, 1] / z[ahead] + camera.cy)
+    u, v = np.rint(camera.project(optical[ahead])).T
     inside = (u >= 0) & (u < camera.width) & (v >= 0) & (v < camera.height)
     index = np.flatnonzero(ahead)[inside]
     observed = np.asarray(depth)[v[inside].astype(int), u[inside].astype(int)]
