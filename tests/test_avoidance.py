@@ -12,6 +12,7 @@ from egonav.perception.moving import TrackedObstacle
 from egonav.planner import PlannerConfig
 from egonav.planner.avoidance import AvoidanceConfig, People, PeopleAwareness, paths_crossed, people_in_base
 from egonav.planner.falco import FalcoPlanner, PlannerParams
+from egonav.planner.trail import Trail
 
 CONFIG = AvoidanceConfig(enabled=True, person_radius_m=0.3, time_slack_s=0.0, uncertainty_sigmas=0.0)
 ROBOT_RADIUS = 0.18
@@ -73,7 +74,7 @@ def test_tracks_in_the_odometry_frame_are_seen_from_the_robot():
 
 
 def test_a_person_walking_at_a_standing_robot_is_closing_in():
-    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS)
+    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, Trail(0.1))
     assert awareness.closing_in(_people((2.0, 0.0), (-1.0, 0.0)))  # gap 0.32 m within 2 s
     assert not awareness.closing_in(_people((2.0, 0.0), (1.0, 0.0)))  # walking away
     assert not awareness.closing_in(_people((2.0, 1.5), (-1.0, 0.0)))  # passes 1.5 m aside
@@ -94,7 +95,7 @@ def _grid_with(points: np.ndarray):
 def test_a_walking_person_becomes_a_person_and_a_post_never_does():
     from egonav.perception.synthetic_tracks import disc_surface_points
 
-    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS)
+    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, Trail(0.1))
     post = disc_surface_points(np.array([2.0, 1.5]), 0.15, np.zeros(2))
     found = []
     for k in range(10):  # 2 s at 5 Hz, walking +y at 1 m/s from (2.5, −1.5)
@@ -107,25 +108,16 @@ def test_a_walking_person_becomes_a_person_and_a_post_never_does():
     assert np.linalg.norm(people.position[0] - [2.5, 0.3]) < 0.25  # the visible outline's centroid
 
 
-def test_the_robot_backs_away_only_along_its_trail_and_within_its_allowance():
-    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS)
-    assert awareness.back_away_room_m(Pose2D(0.0, 0.0, 0.0)) == 0.0  # no trail yet
-    awareness.reset()
-    for x in np.arange(0.0, 1.01, 0.1):  # drove 1 m along +x
-        awareness.drove(Pose2D(float(x), 0.0, 0.0), 0.5)
-    assert awareness.back_away_room_m(Pose2D(1.0, 0.0, 0.0)) == pytest.approx(CONFIG.back_away_max_m)
-    # facing sideways, the way back leaves the trail within its tolerance
-    awareness.drove(Pose2D(1.0, 0.0, 0.0), 0.5)
-    assert awareness.back_away_room_m(Pose2D(1.0, 0.0, math.pi / 2)) <= CONFIG.trail_tolerance_m + 1e-9
-
-
 def test_backing_away_stops_once_the_allowance_is_used():
-    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS)
+    trail = Trail(0.1)
+    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, trail)
     for x in np.arange(0.0, 2.01, 0.1):
-        awareness.drove(Pose2D(float(x), 0.0, 0.0), 0.5)
+        trail.drove(Pose2D(float(x), 0.0, 0.0), 0.5)
     assert awareness.back_away_room_m(Pose2D(2.0, 0.0, 0.0)) == pytest.approx(0.6)
     assert awareness.back_away_room_m(Pose2D(1.7, 0.0, 0.0)) == pytest.approx(0.3)  # 0.3 m backed already
     assert awareness.back_away_room_m(Pose2D(1.4, 0.0, 0.0)) == pytest.approx(0.0, abs=1e-9)
+    awareness.drove(0.3)  # driving forward again begins a new encounter
+    assert awareness.back_away_room_m(Pose2D(1.4, 0.0, 0.0)) == pytest.approx(0.6)
 
 
 def test_the_planner_passes_behind_a_crossing_person():

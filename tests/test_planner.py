@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from egonav.observation import Command
 from egonav.planner import ModulationConfig, PlannerConfig
 from egonav.planner.falco import FalcoPlanner, PlannerParams, obstacle_cloud
 from egonav.planner.follower import PathFollower
@@ -112,12 +113,15 @@ def test_edge_cases_are_safe():
     blocked = planner.plan(everywhere, np.array([2.0, 0.0]), DEFAULT)
     assert blocked.status == "blocked" and blocked.levels > 1 and "blocked" in blocked.reason
     follower = PathFollower(CFG, 0.2)
-    follower.v = 0.4
-    escape = follower.command(blocked, np.array([2.0, 0.0]))  # straight ahead is shut: turn in place, slowing
-    assert escape.omega_radps != 0.0 and escape.v_mps == pytest.approx(0.4 - CFG.max_accel_mps2 * 0.2)
+    follower.sent(Command(0.4, 0.2))  # driving a left arc of curvature 0.5 /m
+    braking = follower.command(blocked, np.array([2.0, 0.0]))  # the way ahead is shut: brake along that arc first
+    assert braking.v_mps == pytest.approx(0.4 - CFG.max_accel_mps2 * 0.2)
+    assert braking.omega_radps == pytest.approx(0.5 * braking.v_mps)
     arrived = follower.command(planner.plan(np.zeros((0, 3)), np.array([0.02, 0.0]), DEFAULT), np.array([0.02, 0.0]))
-    assert arrived.omega_radps == 0.0 and arrived.v_mps < escape.v_mps
-    assert np.sign(follower.command(blocked, np.array([1.0, -1.0])).omega_radps) == blocked.escape_sign
+    assert arrived.omega_radps == 0.0 and arrived.v_mps < braking.v_mps
+    follower.reset()
+    escape = follower.command(blocked, np.array([1.0, -1.0]))  # stopped: turn in place toward the open side
+    assert escape.v_mps == 0.0 and np.sign(escape.omega_radps) == blocked.escape_sign
 
 
 @pytest.mark.parametrize("seed", range(5))

@@ -86,6 +86,19 @@ class PlannerConfig(StageConfig):
     escape_turn_deg: float = param(30.0, doc="with every path blocked, turn toward the more open side as if the "
                                    "waypoint were this far off the heading", unit="deg", source="our choice",
                                    lo=0.0, hi=180.0)
+    corner_cycles: int = param(3, doc="cornered: every path was blocked on this many cycles since the last free "
+                               "one (the turns in place between them opened none); the robot then backs off",
+                               source="our choice (the blocked ↔ turn cycle of a robot facing a door jamb or a "
+                               "table's edge takes 2–3 cycles)", lo=1, hi=1000)
+    back_off_m: float = param(0.3, doc="a cornered robot reverses this far, straight, over ground it has just driven "
+                              "(0: never; the paper's planner has no reverse)", unit="m",
+                              source="our choice (the clearance 0.28 m at S = 1, rounded up: room for a path to "
+                              "leave what the robot stands within the clearance of)", lo=0.0, hi=2.0)
+    back_off_speed_mps: float = param(0.15, doc="reverse speed while backing off", unit="m/s",
+                                      source="our choice (V_min)", lo=0.01, hi=2.0)
+    trail_tolerance_m: float = param(0.1, doc="reversing (backing off, or away from a person) only along the odometry "
+                                     "trail: every point of the way back lies within this of it", unit="m",
+                                     source="our choice", lo=0.01, hi=1.0)
     stuck_timeout_s: float = param(5.0, doc="the agent stops (stuck) after every path has been blocked this long",
                                    unit="s", source="our choice (25 cycles at 5 Hz)", lo=0.0, hi=600.0)
 

@@ -20,21 +20,21 @@ The paper's planner reacts to the current depth frame only. With avoidance on, e
    ``wait_timeout_s``: a crossing person clears, one who stands still is waited for.
 4. **Backing away**: a person closing in on the robot (closing speed above ``closing_speed_mps``, gap below
    ``back_away_gap_m`` within ``closing_horizon_s``) makes it reverse at ``back_away_speed_mps``, only over
-   ground it has just driven forward (its odometry trail, within ``trail_tolerance_m``) and at most
+   ground it has just driven forward (its odometry trail, :mod:`egonav.planner.trail`) and at most
    ``back_away_max_m`` per encounter: the camera looks forward, the way back is known free.
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
 
-from egonav.geometry import Pose2D, distance_to_polyline
+from egonav.geometry import Pose2D
 from egonav.params import StageConfig, param
 from egonav.perception.moving import MovingObstacleTracker, TrackedObstacle, obstacle_points
+from egonav.planner.trail import Trail
 
 __all__ = ["AvoidanceConfig", "People", "PeopleAwareness", "paths_crossed", "people_in_base"]
 
@@ -76,8 +76,6 @@ class AvoidanceConfig(StageConfig):
                                        source="our choice (within the LoCoBot-class base's 0.3 m/s)", lo=0.01, hi=2.0)
     back_away_max_m: float = param(0.6, doc="longest reverse per encounter", unit="m", source="our choice",
                                    lo=0.0, hi=5.0)
-    trail_tolerance_m: float = param(0.1, doc="reversing only along the odometry trail: every point of the way "
-                                     "back lies within this of it", unit="m", source="our choice", lo=0.01, hi=1.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -139,21 +137,18 @@ def paths_crossed(samples: np.ndarray, arc_m: np.ndarray, people: People, speed_
 
 
 class PeopleAwareness:
-    """The per-episode state of avoidance: the tracker, which tracks are people, the odometry trail driven
-    forward, and how far the robot has backed away in the current encounter."""
+    """The per-episode state of avoidance: the tracker, which tracks are people, and how far the robot has
+    backed away in the current encounter, along ``trail`` (the agent's odometry trail, which the agent keeps)."""
 
-    def __init__(self, config: AvoidanceConfig, robot_radius_m: float, trail_s: float = 10.0,
-                 control_period_s: float = 0.2) -> None:
-        self.config, self.robot_radius_m = config, robot_radius_m
+    def __init__(self, config: AvoidanceConfig, robot_radius_m: float, trail: Trail) -> None:
+        self.config, self.robot_radius_m, self.trail = config, robot_radius_m, trail
         self.tracker = MovingObstacleTracker()
-        self._trail: deque[np.ndarray] = deque(maxlen=max(2, int(round(trail_s / control_period_s))))
         self.reset()
 
     def reset(self) -> None:
         self.tracker.reset()
         self._moving_cycles: dict[int, int] = {}  # track id → cycles in a row flagged moving
         self._person_until_s: dict[int, float] = {}  # track id → time until which it counts as a person
-        self._trail.clear()
         self._back_from: Pose2D | None = None  # where the current encounter's backing away began
 
     def observe(self, grid, time_s: float, odom_T_base: Pose2D) -> People:
@@ -170,10 +165,9 @@ class PeopleAwareness:
         people = tuple(t for t in tracks if t.track_id in self._person_until_s)  # unseen ones as predicted
         return people_in_base(people, odom_T_base)
 
-    def drove(self, odom_T_base: Pose2D, v_mps: float) -> None:
-        """Record the pose after a cycle that drove forward (the trail the robot may back along)."""
+    def drove(self, v_mps: float) -> None:
+        """A cycle commanded ``v_mps``: driving forward ends the encounter's backing away."""
         if v_mps > 0:
-            self._trail.append(np.array([odom_T_base.x, odom_T_base.y]))
             self._back_from = None
 
     def in_the_way(self, people: People, half_view_rad: float) -> bool:
@@ -201,19 +195,7 @@ class PeopleAwareness:
 
     def back_away_room_m(self, odom_T_base: Pose2D) -> float:
         """How much farther the robot may reverse now: along its trail, within this encounter's allowance."""
-        c = self.config
         if self._back_from is None:
             self._back_from = odom_T_base
         backed_m = math.hypot(odom_T_base.x - self._back_from.x, odom_T_base.y - self._back_from.y)
-        allowance = c.back_away_max_m - backed_m
-        if allowance <= 0 or len(self._trail) < 2:
-            return 0.0
-        trail = np.array(self._trail)
-        steps = np.arange(1, int(math.ceil(allowance / c.trail_tolerance_m)) + 1) * c.trail_tolerance_m
-        steps = np.minimum(steps, allowance)
-        behind = np.array([odom_T_base.x, odom_T_base.y]) - steps[:, None] * [math.cos(odom_T_base.yaw),
-                                                                              math.sin(odom_T_base.yaw)]
-        on_trail = distance_to_polyline(behind, trail) <= c.trail_tolerance_m
-        clear = int(np.argmin(on_trail)) if not on_trail.all() else len(steps)
-        return float(steps[clear - 1]) if clear else 0.0
-
+        return self.trail.room_behind_m(odom_T_base, self.config.back_away_max_m - backed_m)

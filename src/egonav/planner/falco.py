@@ -5,7 +5,10 @@ Each cycle, for the trajectory scale S, tolerance N, horizon R and the refined w
 1. obstacle points farther than R are ignored; the rest are counted per lookup cell;
 2. a path is blocked when at least N points lie within the clearance of it (one sparse product over the
    occupied cells); the clearance is the robot's radius plus a margin × S, so a smaller S passes closer
-   to obstacles; paths that leave the camera's field of view are never free (unseen is not free);
+   to obstacles; a point already within the clearance of the robot counts only against the paths that come
+   nearer to it than the robot is now (every path starts inside its clearance: the plain rule blocks them
+   all, for good, at every heading); paths that leave the camera's field of view are never free (unseen
+   is not free);
 3. each free path gets a goal likelihood from its point at w*'s range (its end when w* is farther):
    exp(−d² / 2σ²) for the distance d to w* (the paper's "closer to"; the reference has no distance term),
    times Falco's direction factor (1 − (w·Δ)^¼)₊ for the angle Δ between the path's heading there and
@@ -120,6 +123,24 @@ def _mark_voxels(occupied: np.ndarray, x: np.ndarray, y: np.ndarray, z: np.ndarr
              + np.minimum(k[inside].astype(np.int64), nz - 1)] = True
 
 
+def _approaching(lookup: PathLookup, near: np.ndarray) -> np.ndarray:
+    """(paths,) how many of the ``near`` points (N, 2; base frame, m; already within the clearance of the robot)
+    each path comes nearer to than the robot is now. No path can leave such a point's clearance at once, so
+    the clearance rule would block them all and no turn in place could free one; a path that keeps or opens the
+    gap is free of it. Sample s is nearer to p than the origin is exactly when s·p > |s|²/2."""
+    counts = np.zeros(len(lookup.group))
+    if not len(near):
+        return counts
+    points, weight = np.unique(near, axis=0, return_counts=True)
+    reach = int(np.searchsorted(lookup.ranges, 2.0 * np.hypot(points[:, 0], points[:, 1]).max(), side="right"))
+    samples = lookup.samples[:, 1:reach].astype(np.float32)  # one beyond 2|p| is farther from p than the origin
+    if samples.shape[1] == 0:
+        return counts
+    half_square = 0.5 * (samples**2).sum(axis=-1, keepdims=True)
+    nearer = (samples @ points.T.astype(np.float32) > half_square + 1e-6).any(axis=1)  # (paths, N)
+    return nearer @ weight.astype(float)
+
+
 def _escape_sign(points: np.ndarray, dist: np.ndarray) -> float:
     """+1 (turn left) or −1 (right): toward the half of the view whose nearest obstacle is farther."""
     left, right = dist[points[:, 1] > 0], dist[points[:, 1] <= 0]
@@ -215,12 +236,15 @@ class FalcoPlanner:
         c = self.config
         lookup = self.lookup(scale)
         grid = lookup.grid
-        i = np.floor((pts[:, 0] - grid.x_min) / grid.resolution_m).astype(np.int64)
-        j = np.floor((pts[:, 1] - grid.y_min) / grid.resolution_m).astype(np.int64)
+        near = np.hypot(pts[:, 0], pts[:, 1]) < self.clearance_m(scale)
+        far = pts[~near]
+        i = np.floor((far[:, 0] - grid.x_min) / grid.resolution_m).astype(np.int64)
+        j = np.floor((far[:, 1] - grid.y_min) / grid.resolution_m).astype(np.int64)
         inside = (i >= 0) & (i < grid.rows) & (j >= 0) & (j < grid.cols)
         cells, counts = np.unique(i[inside] * grid.cols + j[inside], return_counts=True)
         blocked = lookup.path_cells[:, cells] @ counts.astype(np.float32) if len(cells) else np.zeros(len(lookup.group))
-        free = (np.asarray(blocked).ravel() < params.tolerance) & lookup.in_view
+        blocked = np.asarray(blocked).ravel() + _approaching(lookup, pts[near])
+        free = (blocked < params.tolerance) & lookup.in_view
         if people is not None and avoidance is not None and len(people):
             free &= ~paths_crossed(lookup.samples, lookup.arc_m, people, params.speed_mps, self.clearance_m(scale), avoidance)
         k = min(int(np.searchsorted(lookup.ranges, min(rho, lookup.ranges[-1]))), len(lookup.ranges) - 1)

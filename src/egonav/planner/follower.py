@@ -7,8 +7,10 @@ the last ``slow_down_m`` of the path where the path ends at a place to stop (tow
 and reached at most ``max_accel`` per second. A waypoint predicted afresh every cycle moves on with the
 robot, so the robot never reaches it and does not slow for it: slowing for it held the shipped predictor,
 whose waypoints lie 0.1–0.5 m ahead, at a third of the modulated speed (docs/planner.md). Status 'turn' turns
-in place toward the waypoint; 'wait' (a person in the way), 'arrived', 'invalid' or an empty path stop (v
-decays within the acceleration limit, ω = 0); 'blocked' turns in place toward the more open side.
+in place toward the waypoint and 'blocked' toward the more open side, once the robot has stopped: while v
+decays within the acceleration limit it brakes along the arc it drove last (the path checked last cycle;
+turning while still rolling sweeps the body sideways over space no path check covered); 'wait' (a person
+in the way), 'arrived', 'invalid' or an empty path stop (v decays, ω = 0).
 :meth:`PathFollower.back` reverses straight (backing away from a person).
 """
 
@@ -30,9 +32,22 @@ class PathFollower:
     def __init__(self, config: PlannerConfig, control_period_s: float) -> None:
         self.config, self.dt = config, control_period_s
         self.v = 0.0
+        self.curvature = 0.0  # 1/m, of the last command that moved the robot
 
     def reset(self) -> None:
         self.v = 0.0
+        self.curvature = 0.0
+
+    def sent(self, command: Command) -> None:
+        """The robot was sent ``command`` by another controller (a recovery): ramps and braking start from it."""
+        self.v = float(command.v_mps)
+        self._moving(command)
+
+    def _moving(self, command: Command) -> Command:
+        """``command``, remembering its curvature for a later braking arc."""
+        if abs(command.v_mps) > 1e-9:
+            self.curvature = command.omega_radps / command.v_mps
+        return command
 
     def _ramp(self, target: float) -> float:
         step = self.config.max_accel_mps2 * self.dt
@@ -41,7 +56,7 @@ class PathFollower:
 
     def back(self, speed_mps: float) -> Command:
         """Reverse straight at ``speed_mps`` (reached within the acceleration limit)."""
-        return Command(self._ramp(-abs(speed_mps)), 0.0)
+        return self._moving(Command(self._ramp(-abs(speed_mps)), 0.0))
 
     def command(self, plan: PlanResult, waypoint: np.ndarray, *, stop_at_end: bool = True) -> Command:
         """(v, ω) along ``plan`` toward ``waypoint`` (base frame, m); ``stop_at_end``: the path ends where the
@@ -51,9 +66,11 @@ class PathFollower:
         bearing = math.atan2(float(waypoint[1]), float(waypoint[0])) if np.isfinite(waypoint[:2]).all() else 0.0
         if plan.status == "blocked":
             bearing = plan.escape_sign * math.radians(c.escape_turn_deg)  # the way ahead is shut: turn to the more open side
-        if plan.status in ("turn", "blocked"):  # a disc turning in place sweeps no new space: always safe
-            self._ramp(0.0)
-            return Command(self.v, float(np.clip(c.yaw_rate_gain * bearing, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
+        if plan.status in ("turn", "blocked"):  # a disc turning in place sweeps no new space: safe once stopped
+            if abs(self.v) > 1e-9:
+                v = self._ramp(0.0)
+                return Command(v, float(np.clip(self.curvature * v, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
+            return Command(0.0, float(np.clip(c.yaw_rate_gain * bearing, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
         if plan.status != "path" or len(plan.path) < 2:
             return Command(self._ramp(0.0), 0.0)
         path = plan.path
@@ -65,4 +82,4 @@ class PathFollower:
         remaining = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         slow = min(1.0, remaining / c.slow_down_m) if stop_at_end and c.slow_down_m > 0 else 1.0
         speed = plan.params.speed_mps * max(0.0, math.cos(err)) ** 2 * slow
-        return Command(self._ramp(speed), omega)
+        return self._moving(Command(self._ramp(speed), omega))

@@ -1,0 +1,57 @@
+"""The odometry trail: how far the robot may reverse over ground it has just driven."""
+
+import math
+
+import numpy as np
+import pytest
+
+from egonav.geometry import Pose2D
+from egonav.planner.trail import Trail
+
+
+def _driven(xs, tolerance_m=0.1) -> Trail:
+    trail = Trail(tolerance_m)
+    for x in xs:
+        trail.drove(Pose2D(float(x), 0.0, 0.0), 0.5)
+    return trail
+
+
+def test_no_trail_gives_no_room():
+    assert Trail(0.1).room_behind_m(Pose2D(0.0, 0.0, 0.0), 1.0) == 0.0
+
+
+def test_reversing_along_the_way_it_came_is_allowed_up_to_the_limit():
+    trail = _driven(np.arange(0.0, 1.01, 0.1))
+    assert trail.room_behind_m(Pose2D(1.0, 0.0, 0.0), 0.6) == pytest.approx(0.6)
+    assert trail.room_behind_m(Pose2D(1.0, 0.0, 0.0), 0.25) == pytest.approx(0.25)
+
+
+def test_the_room_ends_where_the_trail_began():
+    trail = _driven(np.arange(0.0, 0.31, 0.1))  # 0.3 m driven: the way back ends there, within the tolerance
+    assert 0.3 - 1e-9 <= trail.room_behind_m(Pose2D(0.3, 0.0, 0.0), 1.0) <= 0.4 + 1e-9
+
+
+def test_facing_across_the_trail_leaves_it_within_one_tolerance():
+    trail = _driven(np.arange(0.0, 1.01, 0.1))
+    assert trail.room_behind_m(Pose2D(1.0, 0.0, math.pi / 2), 0.6) <= 0.1 + 1e-9
+
+
+def test_cycles_that_did_not_drive_forward_add_nothing():
+    trail = Trail(0.1)
+    for x in np.arange(0.0, 1.01, 0.1):
+        trail.drove(Pose2D(float(x), 0.0, 0.0), -0.2)  # reversing
+        trail.drove(Pose2D(float(x), 0.0, 0.0), 0.0)  # standing
+    assert trail.room_behind_m(Pose2D(1.0, 0.0, 0.0), 0.6) == 0.0
+
+
+def test_reset_forgets_the_trail():
+    trail = _driven(np.arange(0.0, 1.01, 0.1))
+    trail.reset()
+    assert trail.room_behind_m(Pose2D(1.0, 0.0, 0.0), 0.6) == 0.0
+
+
+def test_only_the_last_seconds_are_kept():
+    trail = Trail(0.1, trail_s=1.0, control_period_s=0.2)  # five positions
+    for x in np.arange(0.0, 2.01, 0.1):
+        trail.drove(Pose2D(float(x), 0.0, 0.0), 0.5)
+    assert 0.4 - 1e-9 <= trail.room_behind_m(Pose2D(2.0, 0.0, 0.0), 1.0) <= 0.5 + 1e-9  # 1.6…2.0 kept
