@@ -138,6 +138,37 @@ def test_never_a_path_it_found_blocked(seed):
     assert _min_distance(plan.path, near) > planner.clearance_m(plan.params.scale) - CFG.cell_m * math.sqrt(2)
 
 
+def test_a_point_within_the_clearance_beside_the_robot_blocks_only_the_paths_toward_it():
+    planner = FalcoPlanner(CFG, 90.0)
+    jamb = np.array([[0.0, 0.25, 0.5]])  # 0.25 m to the left: within the 0.28 m clearance of the robot itself
+    plan = planner.plan(jamb, np.array([2.0, 0.0]), PlannerParams(1.0, 1, 3.0, 0.5))
+    assert plan.status == "path" and plan.levels == 1  # the full clearance would block every path, for good
+    free = plan.lookup.samples[plan.free]
+    assert np.linalg.norm(free - jamb[0, :2], axis=-1).min() >= 0.25 - 1e-6  # none comes nearer to it than now
+    toward = plan.lookup.samples[~plan.free & plan.lookup.in_view]
+    assert (np.linalg.norm(toward - jamb[0, :2], axis=-1).min(axis=1) < 0.25).all()
+
+
+def test_a_point_within_the_clearance_straight_ahead_blocks_every_path_in_view():
+    planner = FalcoPlanner(CFG, 90.0)
+    plan = planner.plan(np.array([[0.25, 0.0, 0.5]]), np.array([2.0, 0.0]), PlannerParams(1.0, 1, 3.0, 0.5))
+    assert plan.status == "blocked"  # every path into the view starts toward it
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_approach_count_matches_the_distances(seed):
+    """s·p > |s|²/2 is |s − p| < |p|: the count of near points a path comes nearer to, against brute force."""
+    from egonav.planner.falco import _approaching
+
+    rng = np.random.default_rng(seed)
+    lookup = FalcoPlanner(CFG, 90.0).lookup(1.0)
+    radius, angle = rng.uniform(0.19, 0.27, 8), rng.uniform(-math.pi, math.pi, 8)
+    near = np.round(np.column_stack([radius * np.cos(angle), radius * np.sin(angle)]), 3)
+    distance = np.linalg.norm(lookup.samples[:, :, None, :] - near[None, None], axis=-1).min(axis=1)  # (paths, 8)
+    expected = (distance < np.hypot(near[:, 0], near[:, 1]) - 1e-5).sum(axis=1)
+    np.testing.assert_array_equal(_approaching(lookup, near), expected)
+
+
 def test_hysteresis_keeps_the_last_group_on_a_near_tie():
     planner = FalcoPlanner(CFG, 90.0)
     first = planner.plan(np.zeros((0, 3)), np.array([2.0, 0.05]), DEFAULT)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from egonav.geometry import Pose2D
-from egonav.planner.trail import Trail
+from egonav.planner import PlannerConfig
+from egonav.planner.trail import BackOff, Trail
 
 
 def _driven(xs, tolerance_m=0.1) -> Trail:
@@ -55,3 +56,39 @@ def test_only_the_last_seconds_are_kept():
     for x in np.arange(0.0, 2.01, 0.1):
         trail.drove(Pose2D(float(x), 0.0, 0.0), 0.5)
     assert 0.4 - 1e-9 <= trail.room_behind_m(Pose2D(2.0, 0.0, 0.0), 1.0) <= 0.5 + 1e-9  # 1.6…2.0 kept
+
+
+CORNER = PlannerConfig(corner_cycles=3, back_off_m=0.3, back_off_speed_mps=0.15)
+
+
+def test_a_robot_blocked_three_times_since_its_last_free_path_backs_off():
+    back_off = BackOff(CORNER, _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
+    here = Pose2D(1.0, 0.0, 0.0)
+    statuses = ["blocked", "turn", "blocked", "turn", "turn"]  # the turns between opened no path
+    assert [back_off.step(s, here) for s in statuses] == [None] * 5
+    assert back_off.step("blocked", here) == pytest.approx(0.15)
+
+
+def test_a_free_path_between_blocked_cycles_starts_the_count_again():
+    back_off = BackOff(CORNER, _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
+    here = Pose2D(1.0, 0.0, 0.0)
+    assert [back_off.step(s, here) for s in ["blocked", "blocked", "path", "blocked", "blocked"]] == [None] * 5
+
+
+def test_the_back_off_goes_on_until_its_distance_is_reversed():
+    back_off = BackOff(CORNER, _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
+    for _ in range(3):
+        back_off.step("blocked", Pose2D(1.0, 0.0, 0.0))
+    assert back_off.step("path", Pose2D(0.85, 0.0, 0.0)) == pytest.approx(0.15)  # a free path does not end it
+    assert back_off.step("blocked", Pose2D(0.70, 0.0, 0.0)) is None  # 0.3 m reversed: plan from here
+    assert back_off.step("blocked", Pose2D(0.70, 0.0, 0.0)) is None  # and count afresh
+
+
+def test_no_trail_behind_means_no_back_off():
+    back_off = BackOff(CORNER, Trail(0.1), 0.2)
+    assert [back_off.step("blocked", Pose2D(1.0, 0.0, 0.0)) for _ in range(6)] == [None] * 6
+
+
+def test_back_off_zero_never_reverses():
+    back_off = BackOff(PlannerConfig(back_off_m=0.0), _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
+    assert [back_off.step("blocked", Pose2D(1.0, 0.0, 0.0)) for _ in range(10)] == [None] * 10

@@ -41,7 +41,7 @@ from egonav.planner.falco import FalcoPlanner, obstacle_cloud
 from egonav.planner.follower import PathFollower
 from egonav.planner.memory import ObstacleMemory
 from egonav.planner.modulation import default_params, modulate
-from egonav.planner.trail import Trail
+from egonav.planner.trail import BackOff, Trail
 from egonav.prediction import make_predictor
 from egonav.prediction.base import SubgoalQuery, WaypointPredictor
 from egonav.prediction.map_poses import heading_offset
@@ -76,6 +76,7 @@ class EgoNavAgent:
         self.follower = PathFollower(config.planner, control_period_s)
         self.obstacles = ObstacleMemory(config.planner)
         self.trail = Trail(config.planner.trail_tolerance_m, control_period_s=control_period_s)
+        self.back_off = BackOff(config.planner, self.trail, control_period_s)
         self.awareness = PeopleAwareness(config.avoidance, config.planner.robot_radius_m,
                                          self.trail) if config.avoidance.enabled else None
         self.tracker_factory = tracker_factory or functools.partial(TRACKERS.make, config.localization.tracker)
@@ -136,8 +137,7 @@ class EgoNavAgent:
         self._cloud: tuple[Observation, np.ndarray] | None = None  # the cycle's obstacle cloud, memory merged
         self.follower.reset()
         self.trail.reset()
-        self._cornered = 0  # cycles with every path blocked since the last free path
-        self._back_off_from: Pose2D | None = None  # where the current back-off began
+        self.back_off.reset()
         self.guard.reset()
         if self.awareness is not None:
             self.awareness.reset()
@@ -377,24 +377,6 @@ class EgoNavAgent:
             return None
         return self.follower.back(speed)
 
-    def _backing_off(self, plan) -> Command | None:
-        """Reverse ``planner.back_off_m`` along the trail once cornered: every path was blocked on
-        ``planner.corner_cycles`` cycles since the last free one, and the turns in place between them opened
-        none (a robot within the clearance of a door jamb or a table's edge turns toward the open side, loses
-        the waypoint from the view and turns back, for ever). None: follow the plan."""
-        c = self.config.planner
-        if self._back_off_from is None:
-            self._cornered = 0 if plan.status == "path" else self._cornered + (plan.status == "blocked")
-            if self._cornered < c.corner_cycles or c.back_off_m <= 0:
-                return None
-            self._back_off_from = self._dead_reckoned
-        pose, start = self._dead_reckoned, self._back_off_from
-        room = self.trail.room_behind_m(pose, c.back_off_m - math.hypot(pose.x - start.x, pose.y - start.y))
-        if room < c.back_off_speed_mps * self.dt:
-            self._back_off_from, self._cornered = None, 0
-            return None
-        return self.follower.back(c.back_off_speed_mps)
-
     def _finish(self, obs, command, ms, reason, track, arrival=None) -> tuple[Command, StepTrace]:
         return command, StepTrace(obs.time_s, self.recovery.phase, command, track, stage_ms=ms, done=True,
                                   stop_reason=reason, arrival=arrival)
@@ -450,8 +432,9 @@ class EgoNavAgent:
                     people, self.camera.hfov_rad / 2):
                 plan = dataclasses.replace(plan, status="wait", reason="a person is in the way: wait")
             command = self._backing_away(plan, people) if people is not None else None
-            if command is None:
-                command = self._backing_off(plan)
+            back_off = self.back_off.step(plan.status, self._dead_reckoned) if command is None else None
+            if back_off is not None:
+                command = self.follower.back(back_off)
             if command is None:
                 command = self.follower.command(plan, waypoint, stop_at_end=stopping)
             self.trail.drove(self._dead_reckoned, command.v_mps)

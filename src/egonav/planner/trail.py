@@ -3,8 +3,14 @@
 The camera looks forward, so the way back is known free only where the body has just passed. :class:`Trail`
 keeps the odometry positions of the last ``trail_s`` seconds of forward driving and says how far the robot may
 reverse straight from a pose while every point of the way back stays within ``tolerance_m`` of them. Backing
-away from a person (:mod:`egonav.planner.avoidance`) and backing off when cornered (the agent) reverse only
-that far.
+away from a person (:mod:`egonav.planner.avoidance`) and backing off when cornered (:class:`BackOff`) reverse
+only that far.
+
+Cornered: a robot standing within the path clearance of a door jamb or a table's edge finds every path toward
+the waypoint blocked; it turns in place toward the more open side, which takes the waypoint out of the view,
+turns back toward it, and finds the same paths blocked, for ever (a turn in place changes no distance to
+anything). :class:`BackOff` counts the cycles with every path blocked since the last free path; at
+``corner_cycles`` it reverses ``back_off_m`` along the trail, after which the planner plans from there.
 """
 
 from __future__ import annotations
@@ -15,8 +21,9 @@ from collections import deque
 import numpy as np
 
 from egonav.geometry import Pose2D, distance_to_polyline
+from egonav.planner import PlannerConfig
 
-__all__ = ["Trail"]
+__all__ = ["BackOff", "Trail"]
 
 
 class Trail:
@@ -46,3 +53,31 @@ class Trail:
         on_trail = distance_to_polyline(behind, np.array(self._points)) <= step
         clear = int(np.argmin(on_trail)) if not on_trail.all() else len(steps)
         return float(steps[clear - 1]) if clear else 0.0
+
+
+class BackOff:
+    """When a cornered robot reverses (module docstring): per cycle, the planner's status in, a reverse speed out."""
+
+    def __init__(self, config: PlannerConfig, trail: Trail, control_period_s: float) -> None:
+        self.config, self.trail, self.dt = config, trail, control_period_s
+        self.reset()
+
+    def reset(self) -> None:
+        self._cornered = 0  # cycles with every path blocked since the last free path
+        self._from: Pose2D | None = None  # where the current back-off began
+
+    def step(self, status: str, odom_T_base: Pose2D) -> float | None:
+        """The speed (m/s, > 0) to reverse at this cycle, the planner having returned ``status`` with the robot at
+        ``odom_T_base``; None: follow the plan. A back-off once begun goes on until ``back_off_m`` is reversed or
+        the trail ends (the room left is less than one cycle's reverse)."""
+        c = self.config
+        if self._from is None:
+            self._cornered = 0 if status == "path" else self._cornered + (status == "blocked")
+            if self._cornered < c.corner_cycles or c.back_off_m <= 0:
+                return None
+            self._from = odom_T_base
+        backed_m = math.hypot(odom_T_base.x - self._from.x, odom_T_base.y - self._from.y)
+        if self.trail.room_behind_m(odom_T_base, c.back_off_m - backed_m) < c.back_off_speed_mps * self.dt:
+            self.reset()
+            return None
+        return c.back_off_speed_mps
