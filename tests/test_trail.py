@@ -58,37 +58,39 @@ def test_only_the_last_seconds_are_kept():
     assert 0.4 - 1e-9 <= trail.room_behind_m(Pose2D(2.0, 0.0, 0.0), 1.0) <= 0.5 + 1e-9  # 1.6…2.0 kept
 
 
-CORNER = PlannerConfig(corner_cycles=3, back_off_m=0.3, back_off_speed_mps=0.15)
+CORNER = PlannerConfig(corner_returns=2, back_off_m=0.3, back_off_speed_mps=0.15)
 
 
-def test_a_robot_blocked_three_times_since_its_last_free_path_backs_off():
+def test_a_robot_blocked_again_after_each_turn_back_toward_the_waypoint_backs_off():
     back_off = BackOff(CORNER, _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
     here = Pose2D(1.0, 0.0, 0.0)
-    statuses = ["blocked", "turn", "blocked", "turn", "turn"]  # the turns between opened no path
-    assert [back_off.step(s, here) for s in statuses] == [None] * 5
-    assert back_off.step("blocked", here) == pytest.approx(0.15)
+    statuses = ["blocked", "blocked", "turn", "turn", "blocked", "turn"]  # escape, turn back: blocked again (1)
+    assert [back_off.step(s, here) for s in statuses] == [None] * 6
+    assert back_off.step("blocked", here) == pytest.approx(0.15)  # and again (2): cornered
 
 
-def test_a_free_path_between_blocked_cycles_starts_the_count_again():
+def test_an_escape_turn_that_opens_a_path_is_no_corner():
     back_off = BackOff(CORNER, _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
     here = Pose2D(1.0, 0.0, 0.0)
-    assert [back_off.step(s, here) for s in ["blocked", "blocked", "path", "blocked", "blocked"]] == [None] * 5
+    statuses = ["blocked"] * 10 + ["path", "turn", "blocked", "path", "turn", "blocked", "path"]
+    assert [back_off.step(s, here) for s in statuses] == [None] * len(statuses)
 
 
 def test_the_back_off_goes_on_until_its_distance_is_reversed():
     back_off = BackOff(CORNER, _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
-    for _ in range(3):
-        back_off.step("blocked", Pose2D(1.0, 0.0, 0.0))
+    for status in ["blocked", "turn", "blocked", "turn"]:
+        back_off.step(status, Pose2D(1.0, 0.0, 0.0))
+    assert back_off.step("blocked", Pose2D(1.0, 0.0, 0.0)) == pytest.approx(0.15)
     assert back_off.step("path", Pose2D(0.85, 0.0, 0.0)) == pytest.approx(0.15)  # a free path does not end it
-    assert back_off.step("blocked", Pose2D(0.70, 0.0, 0.0)) is None  # 0.3 m reversed: plan from here
+    assert back_off.step("turn", Pose2D(0.70, 0.0, 0.0)) is None  # 0.3 m reversed: plan from here
     assert back_off.step("blocked", Pose2D(0.70, 0.0, 0.0)) is None  # and count afresh
 
 
 def test_no_trail_behind_means_no_back_off():
     back_off = BackOff(CORNER, Trail(0.1), 0.2)
-    assert [back_off.step("blocked", Pose2D(1.0, 0.0, 0.0)) for _ in range(6)] == [None] * 6
+    assert [back_off.step(s, Pose2D(1.0, 0.0, 0.0)) for s in ["blocked", "turn"] * 4] == [None] * 8
 
 
 def test_back_off_zero_never_reverses():
     back_off = BackOff(PlannerConfig(back_off_m=0.0), _driven(np.arange(0.0, 1.01, 0.1)), 0.2)
-    assert [back_off.step("blocked", Pose2D(1.0, 0.0, 0.0)) for _ in range(10)] == [None] * 10
+    assert [back_off.step(s, Pose2D(1.0, 0.0, 0.0)) for s in ["blocked", "turn"] * 5] == [None] * 10

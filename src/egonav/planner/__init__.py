@@ -86,10 +86,11 @@ class PlannerConfig(StageConfig):
     escape_turn_deg: float = param(30.0, doc="with every path blocked, turn toward the more open side as if the "
                                    "waypoint were this far off the heading", unit="deg", source="our choice",
                                    lo=0.0, hi=180.0)
-    corner_cycles: int = param(3, doc="cornered: every path was blocked on this many cycles since the last free "
-                               "one (the turns in place between them opened none); the robot then backs off",
-                               source="our choice (the blocked ↔ turn cycle of a robot facing a door jamb or a "
-                               "table's edge takes 2–3 cycles)", lo=1, hi=1000)
+    corner_returns: int = param(2, doc="cornered: every path was blocked again, right after a turn back toward the "
+                                "waypoint, this many times since the last free path (the escape turn loses the "
+                                "waypoint from the view, the turn back finds the same paths blocked); the robot then "
+                                "backs off", source="our choice (the blocked → turn → blocked cycle in front of a "
+                                "door jamb or a table's edge, traced)", lo=1, hi=1000)
     back_off_m: float = param(0.3, doc="a cornered robot reverses this far, straight, over ground it has just driven "
                               "(0: never; the paper's planner has no reverse)", unit="m",
                               source="our choice (the clearance 0.28 m at S = 1, rounded up: room for a path to "

@@ -67,8 +67,8 @@ class PathFollower:
         if plan.status == "blocked":
             bearing = plan.escape_sign * math.radians(c.escape_turn_deg)  # the way ahead is shut: turn to the more open side
         if plan.status in ("turn", "blocked"):  # a disc turning in place sweeps no new space: safe once stopped
-            if abs(self.v) > 1e-9:
-                v = self._ramp(0.0)
+            v = self._ramp(0.0)
+            if abs(v) > 1e-9:
                 return Command(v, float(np.clip(self.curvature * v, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
             return Command(0.0, float(np.clip(c.yaw_rate_gain * bearing, -c.max_yaw_rate_radps, c.max_yaw_rate_radps)))
         if plan.status != "path" or len(plan.path) < 2:

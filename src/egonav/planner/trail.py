@@ -9,8 +9,9 @@ only that far.
 Cornered: a robot standing within the path clearance of a door jamb or a table's edge finds every path toward
 the waypoint blocked; it turns in place toward the more open side, which takes the waypoint out of the view,
 turns back toward it, and finds the same paths blocked, for ever (a turn in place changes no distance to
-anything). :class:`BackOff` counts the cycles with every path blocked since the last free path; at
-``corner_cycles`` it reverses ``back_off_m`` along the trail, after which the planner plans from there.
+anything). :class:`BackOff` counts, since the last free path, the cycles that found every path blocked right
+after a turn toward the waypoint; at ``corner_returns`` it reverses ``back_off_m`` along the trail, and the
+planner plans from there. An escape turn that opens a path (blocked, blocked, …, path) is no corner.
 """
 
 from __future__ import annotations
@@ -63,7 +64,8 @@ class BackOff:
         self.reset()
 
     def reset(self) -> None:
-        self._cornered = 0  # cycles with every path blocked since the last free path
+        self._returns = 0  # blocked right after a turn toward the waypoint, since the last free path
+        self._last_status = ""
         self._from: Pose2D | None = None  # where the current back-off began
 
     def step(self, status: str, odom_T_base: Pose2D) -> float | None:
@@ -72,8 +74,10 @@ class BackOff:
         the trail ends (the room left is less than one cycle's reverse)."""
         c = self.config
         if self._from is None:
-            self._cornered = 0 if status == "path" else self._cornered + (status == "blocked")
-            if self._cornered < c.corner_cycles or c.back_off_m <= 0:
+            returned = status == "blocked" and self._last_status == "turn"
+            self._returns = 0 if status == "path" else self._returns + returned
+            self._last_status = status
+            if self._returns < c.corner_returns or c.back_off_m <= 0:
                 return None
             self._from = odom_T_base
         backed_m = math.hypot(odom_T_base.x - self._from.x, odom_T_base.y - self._from.y)
