@@ -189,8 +189,10 @@ class EgoNavAgent:
         motion = self._motion(obs)
         if self.recovery.phase is not Phase.TRACKING:
             return self._recovering(descriptor, obs, ms, t0)
-        if self._turning_in_place() and self._last_track is not None and not self.tracker.estimates_pose:
-            # views turned away from the route say nothing about progress along it: keep the match and
+        if (self._turning_in_place() or self._last_command.v_mps < 0) and self._last_track is not None \
+                and not self.tracker.estimates_pose:
+            # views turned away from the route say nothing about progress along it, nor do those of a short
+            # reverse (backing off, or away from a person), which the index cannot follow: keep the match and
             # account for the commanded rotation instead
             track = self._last_track
             self._turned_rad += self._last_command.omega_radps * self.dt
@@ -301,6 +303,7 @@ class EgoNavAgent:
             return self._finish(obs, Command.stop(), ms, "goal reached", track, arrival)
         if arrival.action == "search":  # a search turn is not recorded: a backtrack replays the drive before it
             self._last_command = Command(0.0, arrival.omega_radps)
+            self.follower.sent(self._last_command)  # the next brake or ramp starts from standing
             return self._last_command, StepTrace(obs.time_s, Phase.TRACKING, self._last_command, track, stage_ms=ms,
                                                  arrival=arrival)
         if self.config.localization.recovery:
