@@ -85,9 +85,33 @@ def _arrival(**overrides) -> GoalArrival:
                        turn_rate_radps=1.0, control_period_s=0.2)
 
 
-def test_the_goal_view_itself_is_arrival():
-    step = _arrival().step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity())
-    assert step.action == "stop" and step.registration.distance_m == pytest.approx(0.0, abs=1e-6)
+def test_the_goal_view_itself_is_arrival_once_a_second_view_agrees():
+    arrival = _arrival()
+    first = arrival.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity())
+    assert first.action == "home" and first.goal_xy == pytest.approx([0.0, 0.0], abs=1e-6)  # not yet confirmed
+    second = arrival.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity())
+    assert second.action == "stop" and second.registration.distance_m == pytest.approx(0.0, abs=1e-6)
+    single = _arrival(arrival_confirmations=1)
+    assert single.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "stop"
+
+
+def test_a_registration_that_disagrees_with_the_last_one_is_no_confirmation():
+    arrival = _arrival()
+    registrations = iter([ScanRegistration(Pose2D(0.0, 0.0, 0.0), 0.9, 0.02),  # at the goal view
+                          ScanRegistration(Pose2D(0.0, 0.0, 0.0), 0.9, 0.02)])
+    arrival.register = lambda *args: next(registrations)
+    assert arrival.step(None, None, goal_view=7, odometry=Pose2D.identity()).action == "home"
+    # the same registration, but odometry says the robot moved 0.6 m: the two disagree on where the goal is
+    assert arrival.step(None, None, goal_view=7, odometry=Pose2D(0.6, 0.0, 0.0)).action == "home"
+
+
+def test_a_cycle_without_a_registration_breaks_the_confirmation():
+    arrival = _arrival()
+    blind = np.full((CAMERA.height, CAMERA.width), np.nan, dtype=np.float32)
+    assert arrival.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "home"
+    assert arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "search"
+    assert arrival.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "home"
+    assert arrival.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "stop"
 
 
 def test_a_wall_one_metre_farther_than_in_the_goal_view_homes_one_metre_toward_it():
@@ -130,7 +154,8 @@ def test_a_registered_goal_is_carried_by_odometry_through_views_that_do_not_regi
     assert turned.action == "home" and turned.goal_xy == pytest.approx([gy, -gx])
     there = Pose2D(5.0 + gx - 0.4, 1.0 + gy, 0.0)  # 0.4 m before the goal view by odometry
     assert arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=there).action == "search"  # not seen: look
-    assert arrival.step(_wall_depth(2.4), _wall_depth(2.0), goal_view=7, odometry=there).action == "stop"
+    assert arrival.step(_wall_depth(2.4), _wall_depth(2.0), goal_view=7, odometry=there).action == "home"
+    assert arrival.step(_wall_depth(2.4), _wall_depth(2.0), goal_view=7, odometry=there).action == "stop"  # confirmed
 
 
 def test_at_the_goal_position_it_first_faces_the_way_the_goal_view_looked():
@@ -157,7 +182,7 @@ def test_a_registration_that_contradicts_a_better_one_is_not_believed():
 
 
 def test_a_reset_forgets_the_goal_scans_of_the_last_map():
-    arrival = _arrival()
+    arrival = _arrival(arrival_confirmations=1)
     assert arrival.step(_wall_depth(2.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "stop"
     arrival.reset()  # the next episode's map: its view 7 looks at a wall 1 m farther
     assert arrival.step(_wall_depth(2.0), _wall_depth(3.0), goal_view=7, odometry=Pose2D.identity()).action == "home"

@@ -72,9 +72,9 @@ def test_a_recorded_bag_builds_the_map_of_the_direct_tour_and_draws_it(tmp_path)
 def test_navigate_finds_the_goal_image_drives_there_and_saves_the_recording(tmp_path):
     """A map collected in the bedroom, a goal photograph taken from it, six nodes from the start: the command
     resolves the image to its node, drives the episode, reports its outcome with the cause of a failure, and
-    saves the recording. (This episode succeeded in 33 steps before the planner's obstacle memory; with it,
-    remembered points within the clearance beside the goal block every path there and it fails, "wandered":
-    docs/benchmark.md, "What left the view".)"""
+    saves the recording. (The episode itself succeeds, in 36 steps; with the obstacle memory before a point
+    within the clearance of the robot stopped blocking every path it failed, "wandered": docs/benchmark.md,
+    "Cornered".)"""
     runner = CliRunner()
     assert runner.invoke(main, ["map", "collect", "--family", "bedroom", "--seed", "2", "--out",
                                 str(tmp_path / "m")]).exit_code == 0

@@ -163,7 +163,8 @@ def register_scan(scan: np.ndarray, goal_scan: np.ndarray, *, start_distances_m:
 class ArrivalStep:
     """What the agent does at the goal node this cycle.
 
-    ``action``: "stop" (this cycle's view registers within the tolerance: arrived), "home" (the goal view's
+    ``action``: "stop" (this cycle's view registers within the tolerance, and so did the views of the cycles
+    before it, ``arrival_confirmations`` in all, agreeing on where the goal is: arrived), "home" (the goal view's
     position, registered now or before and carried by odometry, lies farther: drive to ``goal_xy``, that
     position in the base frame, m), "search" (never registered, or at the carried position without a
     registration now: turn in place at ``omega_radps``, first toward the heading the goal view was taken with
@@ -202,6 +203,8 @@ class GoalArrival:
         self._searched_rad = 0.0
         self._elapsed_s = 0.0
         self._goal_in_odometry: Pose2D | None = None  # the goal view's pose in the odometry frame, once registered
+        self._last_goal: Pose2D | None = None  # where last cycle's accepted registration put the goal view
+        self._agreeing = 0  # consecutive accepted registrations that agree with the one before
         self._goal_overlap = 0.0  # the overlap of the registrations that put the kept goal there (the best)
         self._goal_scans.clear()
         self.goal_view: int | None = None
@@ -246,7 +249,13 @@ class GoalArrival:
                 reg = None  # contradicts the kept goal, which overlapped better: one of the two is wrong
             else:
                 self._goal_in_odometry, self._goal_overlap = goal, max(reg.overlap, self._goal_overlap)
-        if reg is not None and reg.distance_m <= c.arrival_tolerance_m:
+        if reg is None:
+            self._last_goal, self._agreeing = None, 0
+        else:
+            last, self._last_goal = self._last_goal, goal
+            self._agreeing = self._agreeing + 1 if last is not None and goal.distance_to(last) <= c.arrival_tolerance_m \
+                else 1
+        if reg is not None and reg.distance_m <= c.arrival_tolerance_m and self._agreeing >= c.arrival_confirmations:
             return ArrivalStep("stop", reg, reg.goal_in_robot())
         if self._goal_in_odometry is not None:
             goal = odometry.inverse() @ self._goal_in_odometry  # the goal view's pose in the base frame

@@ -141,6 +141,11 @@ class LocalizationConfig(StageConfig):
     arrival_tolerance_m: float = param(
         0.5, doc="at the goal node, stop when the current depth registers to the goal view's within this distance",
         unit="m", source="our choice (half the benchmark's success radius)", lo=0.0, lo_open=True, hi=10.0)
+    arrival_confirmations: int = param(
+        2, doc="a stop needs this many accepted registrations in consecutive cycles, each putting the goal view "
+        "within arrival_tolerance_m of where the one before put it (odometry frame); 1 stops on the first",
+        source="our choice (a lone registration at the wrong place, 10 m from the goal, accepted while the search "
+        "turned: docs/benchmark.md)", lo=1, hi=100)
     arrival_min_overlap: float = param(
         0.5, doc="a registration to the goal view counts when this share of the smaller scan lies within "
         "arrival_inlier_m of the other", source="our choice (egonav.localization.arrival)", lo=0.0, hi=1.0)

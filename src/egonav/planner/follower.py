@@ -11,7 +11,7 @@ in place toward the waypoint and 'blocked' toward the more open side, once the r
 decays within the acceleration limit it brakes along the arc it drove last (the path checked last cycle;
 turning while still rolling sweeps the body sideways over space no path check covered); 'wait' (a person
 in the way), 'arrived', 'invalid' or an empty path stop (v decays, ω = 0).
-:meth:`PathFollower.back` reverses straight (backing away from a person).
+:meth:`PathFollower.back` reverses straight (backing away from a person, backing off when cornered).
 """
 
 from __future__ import annotations
@@ -39,7 +39,8 @@ class PathFollower:
         self.curvature = 0.0
 
     def sent(self, command: Command) -> None:
-        """The robot was sent ``command`` by another controller (a recovery): ramps and braking start from it."""
+        """The robot was sent ``command`` by another controller (a recovery, the arrival's search turn): ramps and
+        braking start from it."""
         self.v = float(command.v_mps)
         self._moving(command)
 
