@@ -40,7 +40,8 @@ def test_an_agent_runs_on_the_three_example_backends(custom, tmp_path):
     options = RunOptions(cache_dir=str(tmp_path), robot=RobotConfig(width_px=160, height_px=120))
     record = run_episode(EpisodeSpec("custom", "short", 0, load_config(custom.CONFIG)), options)
     assert record["steps"] > 1 and record["stage_ms"]["perception"] is not None
-    assert record["stop_reason"] in ("goal reached", "collision", "step limit", "stuck: every path blocked")
+    assert record["stop_reason"] in ("goal reached", "goal reached (not registered)", "collision", "step limit",
+                                     "stuck: every path blocked")
 
 
 def test_the_robot_loop_example_reaches_its_goal_image(tmp_path, monkeypatch, capsys):
