@@ -203,8 +203,7 @@ class GoalArrival:
         self._searched_rad = 0.0
         self._elapsed_s = 0.0
         self._goal_in_odometry: Pose2D | None = None  # the goal view's pose in the odometry frame, once registered
-        self._last_goal: Pose2D | None = None  # where last cycle's accepted registration put the goal view
-        self._agreeing = 0  # consecutive accepted registrations that agree with the one before
+        self._agreeing = 0  # accepted registrations in consecutive cycles, each agreeing with the one before
         self._goal_overlap = 0.0  # the overlap of the registrations that put the kept goal there (the best)
         self._goal_scans.clear()
         self.goal_view: int | None = None
@@ -247,14 +246,12 @@ class GoalArrival:
             kept = self._goal_in_odometry
             if kept is not None and goal.distance_to(kept) > c.arrival_tolerance_m and reg.overlap < self._goal_overlap:
                 reg = None  # contradicts the kept goal, which overlapped better: one of the two is wrong
-            else:
+            else:  # the kept goal is last cycle's where that cycle registered (self._agreeing > 0)
+                in_a_row = self._agreeing > 0 and goal.distance_to(kept) <= c.arrival_tolerance_m
+                self._agreeing = self._agreeing + 1 if in_a_row else 1
                 self._goal_in_odometry, self._goal_overlap = goal, max(reg.overlap, self._goal_overlap)
         if reg is None:
-            self._last_goal, self._agreeing = None, 0
-        else:
-            last, self._last_goal = self._last_goal, goal
-            self._agreeing = self._agreeing + 1 if last is not None and goal.distance_to(last) <= c.arrival_tolerance_m \
-                else 1
+            self._agreeing = 0
         if reg is not None and reg.distance_m <= c.arrival_tolerance_m and self._agreeing >= c.arrival_confirmations:
             return ArrivalStep("stop", reg, reg.goal_in_robot())
         if self._goal_in_odometry is not None:

@@ -215,8 +215,9 @@ class FalcoPlanner:
         level = 0
         while True:
             level += 1
-            result = self._plan_level(pts[dist < horizon], wp, rho, bearing, scale, horizon, params, level, people,
-                                      avoidance)
+            within = dist < horizon
+            result = self._plan_level(pts[within], dist[within], wp, rho, bearing, scale, horizon, params, level,
+                                      people, avoidance)
             if result is not None:
                 return result
             if scale >= c.retract_min_scale + c.scale_step - 1e-9:
@@ -230,13 +231,13 @@ class FalcoPlanner:
                                   params.speed_mps), level, reason="every path is blocked at every retraction level",
                                   escape_sign=_escape_sign(pts, dist))
 
-    def _plan_level(self, pts: np.ndarray, wp: np.ndarray, rho: float, bearing: float, scale: float, horizon: float,
-                    params: PlannerParams, level: int, people: People | None,
+    def _plan_level(self, pts: np.ndarray, dist: np.ndarray, wp: np.ndarray, rho: float, bearing: float, scale: float,
+                    horizon: float, params: PlannerParams, level: int, people: People | None,
                     avoidance: AvoidanceConfig | None) -> PlanResult | None:
         c = self.config
         lookup = self.lookup(scale)
         grid = lookup.grid
-        near = np.hypot(pts[:, 0], pts[:, 1]) < self.clearance_m(scale)
+        near = dist < self.clearance_m(scale)
         far = pts[~near]
         i = np.floor((far[:, 0] - grid.x_min) / grid.resolution_m).astype(np.int64)
         j = np.floor((far[:, 1] - grid.y_min) / grid.resolution_m).astype(np.int64)
