@@ -170,6 +170,19 @@ def test_at_the_goal_position_it_first_faces_the_way_the_goal_view_looked():
     assert [a.action for a in faced] == ["search"] * 32 + ["lost"]  # facing took nothing from the search's turn
 
 
+def test_an_unconfirmed_registration_at_the_goal_turns_toward_its_heading_for_the_confirming_view():
+    arrival = _arrival()
+    # the robot stands 0.15 m beside the goal view, turned 0.3 rad left of its heading: within the tolerance
+    at_goal = ScanRegistration(Pose2D(0.0, 0.15, 0.3), 0.8, 0.03)
+    arrival.register = lambda *args: at_goal
+    first = arrival.step(None, None, goal_view=7, odometry=Pose2D.identity())
+    assert first.action == "search" and first.omega_radps == -1.0  # not "home" toward a point 0.15 m beside it
+    assert first.registration is at_goal
+    facing = ScanRegistration(Pose2D(0.0, 0.15, 0.1), 0.9, 0.03)  # the same place, seen 0.2 rad further right
+    arrival.register = lambda *args: facing
+    assert arrival.step(None, None, goal_view=7, odometry=Pose2D(0.0, 0.0, -0.2)).action == "stop"  # confirmed
+
+
 def test_a_registration_that_contradicts_a_better_one_is_not_believed():
     arrival = _arrival()
     registrations = iter([ScanRegistration(Pose2D(-1.0, 0.0, 0.0), 0.9, 0.02),  # the goal view 1 m ahead

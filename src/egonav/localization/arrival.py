@@ -257,10 +257,12 @@ class GoalArrival:
         if self._goal_in_odometry is not None:
             goal = odometry.inverse() @ self._goal_in_odometry  # the goal view's pose in the base frame
             goal_xy = np.array([goal.x, goal.y])
-            if reg is not None or math.hypot(*goal_xy) > c.arrival_tolerance_m:
+            there = math.hypot(*goal_xy) <= c.arrival_tolerance_m
+            if there and abs(goal.yaw) > FACING_TOLERANCE_RAD:  # where the goal view was taken: face the way it looked
+                omega = float(np.clip(goal.yaw / self.dt, -self.turn_rate, self.turn_rate))
+                return ArrivalStep("search", reg, goal_xy, omega)
+            if reg is not None or not there:
                 return ArrivalStep("home", reg, goal_xy)
-            if abs(goal.yaw) > FACING_TOLERANCE_RAD:  # where the goal view was taken: face the way it looked
-                return ArrivalStep("search", omega_radps=float(np.clip(goal.yaw / self.dt, -self.turn_rate, self.turn_rate)))
         if self._searched_rad >= math.radians(c.arrival_search_turn_deg):
             return ArrivalStep("lost")
         self._searched_rad += self.turn_rate * self.dt
