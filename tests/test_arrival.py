@@ -170,6 +170,21 @@ def test_at_the_goal_position_it_first_faces_the_way_the_goal_view_looked():
     assert [a.action for a in faced] == ["search"] * 32 + ["lost"]  # facing took nothing from the search's turn
 
 
+def test_once_faced_without_a_registration_the_search_turns_on_from_the_goal_heading():
+    arrival = _arrival()
+    blind = np.full((CAMERA.height, CAMERA.width), np.nan, dtype=np.float32)
+    assert arrival.step(_wall_depth(3.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "home"
+    faced = arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(1.0, 0.0, 0.0))
+    assert faced.action == "search" and faced.omega_radps == 1.0  # faced and nothing registers: the search turn
+    # one search cycle later the robot is 0.2 rad off the heading: the facing turn would take it back, for ever
+    on = arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(1.0, 0.0, 0.2))
+    assert on.action == "search" and on.omega_radps == 1.0
+    across = _arrival()  # the heading across ±π: 0.1 rad to turn, not 2π − 0.1
+    assert across.step(_wall_depth(3.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D(0.0, 0.0, 3.1)).action == "home"
+    wrapped = across.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(-1.0, 0.0, 3.1 - 2 * math.pi + 0.1))
+    assert wrapped.omega_radps == pytest.approx(-0.5)
+
+
 def test_an_unconfirmed_registration_at_the_goal_turns_toward_its_heading_for_the_confirming_view():
     arrival = _arrival()
     # the robot stands 0.15 m beside the goal view, turned 0.3 rad left of its heading: within the tolerance

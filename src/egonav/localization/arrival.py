@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from egonav.geometry import CameraMount, PinholeCamera, Pose2D, point_components
+from egonav.geometry import CameraMount, PinholeCamera, Pose2D, point_components, wrap_angle
 from egonav.localization.base import LocalizationConfig
 
 START_STEP_M = 0.75  # ICP starts this far apart behind the goal view: its first gate (0.6 m) reaches between them
@@ -205,6 +205,7 @@ class GoalArrival:
         self._goal_in_odometry: Pose2D | None = None  # the goal view's pose in the odometry frame, once registered
         self._agreeing = 0  # accepted registrations in consecutive cycles, each agreeing with the one before
         self._goal_overlap = 0.0  # the overlap of the registrations that put the kept goal there (the best)
+        self._faced = False  # stood at the kept goal facing the goal view's heading, and saw nothing that registers
         self._goal_scans.clear()
         self.goal_view: int | None = None
 
@@ -250,6 +251,7 @@ class GoalArrival:
                 in_a_row = self._agreeing > 0 and goal.distance_to(kept) <= c.arrival_tolerance_m
                 self._agreeing = self._agreeing + 1 if in_a_row else 1
                 self._goal_in_odometry, self._goal_overlap = goal, max(reg.overlap, self._goal_overlap)
+                self._faced = False
         if reg is None:
             self._agreeing = 0
         if reg is not None and reg.distance_m <= c.arrival_tolerance_m and self._agreeing >= c.arrival_confirmations:
@@ -258,11 +260,14 @@ class GoalArrival:
             goal = odometry.inverse() @ self._goal_in_odometry  # the goal view's pose in the base frame
             goal_xy = np.array([goal.x, goal.y])
             there = math.hypot(*goal_xy) <= c.arrival_tolerance_m
-            if there and abs(goal.yaw) > FACING_TOLERANCE_RAD:  # where the goal view was taken: face the way it looked
-                omega = float(np.clip(goal.yaw / self.dt, -self.turn_rate, self.turn_rate))
+            off_heading = wrap_angle(goal.yaw)
+            if there and not self._faced and abs(off_heading) > FACING_TOLERANCE_RAD:
+                # where the goal view was taken: face the way it looked (once; then the search turns on from there)
+                omega = float(np.clip(off_heading / self.dt, -self.turn_rate, self.turn_rate))
                 return ArrivalStep("search", reg, goal_xy, omega)
             if reg is not None or not there:
                 return ArrivalStep("home", reg, goal_xy)
+            self._faced = True
         if self._searched_rad >= math.radians(c.arrival_search_turn_deg):
             return ArrivalStep("lost")
         self._searched_rad += self.turn_rate * self.dt
