@@ -168,9 +168,10 @@ class ArrivalStep:
     position, registered now or before and carried by odometry, lies farther: drive to ``goal_xy``, that
     position in the base frame, m), "search" (never registered, or at the carried position without a
     registration now: turn in place at ``omega_radps``, first toward the heading the goal view was taken with
-    where that is known, then looking for the goal view), "lost" (the searches,
-    together ``arrival_search_turn_deg``, found nothing, or the arrival took too long: the match that put the
-    robot at the goal is wrong). ``registration``: this cycle's, when accepted.
+    where that is known, once per kept goal, then looking for the goal view; also at the carried position with
+    an unconfirmed registration now, turned from that heading: the turn toward it takes the confirming view),
+    "lost" (the searches, together ``arrival_search_turn_deg``, found nothing, or the arrival took too long:
+    the match that put the robot at the goal is wrong). ``registration``: this cycle's, when accepted.
     """
 
     action: str
