@@ -54,6 +54,12 @@ class PlannerConfig(StageConfig):
                                   "keeps the body's surroundings, beyond them the frame decides", unit="m",
                                   source="our choice (the blind range 0.35 m plus the clearance 0.28 m at S = 1, "
                                   "rounded up)", lo=0.0, hi=50.0)
+    memory_static_s: float = param(0.6, doc="a remembered point is recalled only where obstacle points were seen in its "
+                                   "cell (odometry frame, cell_m) over at least this long: a walker's surface passes "
+                                   "through a cell in less, a static obstacle's stays (0: every remembered point)",
+                                   unit="s", source="our choice (measured: 90 % of the points walkers left beside "
+                                   "the robot had spans below it, 17 % of the static ones; docs/planner.md)",
+                                   lo=0.0, hi=60.0)
     goal_sigma_m: float = param(0.5, doc="width of the distance term of a path's goal likelihood", unit="m",
                                 source="our choice (the paper's 'endpoints closer to w*')", lo=0.01, hi=10.0)
     direction_weight: float = param(0.02, doc="Falco's dirWeight: the direction factor is 0 at 50° off the goal",

@@ -13,6 +13,12 @@ lie within ``memory_range_m`` of the robot (the body's surroundings; farther out
 point the current frame sees through (its pixel's depth reaches it or beyond) is forgotten: the frame is
 authoritative where it looks, so an obstacle that moved away (a person) is cleared as soon as the camera looks
 there again. ``memory_s = 0`` plans on the current frame alone, as the paper's P_c^t.
+
+Only static structure is recalled: a remembered point comes back only where obstacle points were seen in its
+cell (odometry frame, ``cell_m``) over at least ``memory_static_s``. A person walking past the robot leaves
+points in every cell its surface crossed, each for a fraction of a second, and without this rule they came
+back as a trail of obstacles beside the robot (ghosts) for ``memory_s`` after the person had walked on; a
+wall, a bed's edge or a person who stands still fills its cells for as long as the camera looks at it.
 """
 
 from __future__ import annotations
@@ -62,7 +68,23 @@ class ObstacleMemory:
         self._odom_xy = np.concatenate([odom_T_base.apply(cloud[:, :2].astype(float)), self._odom_xy[keep]])
         self._z = np.concatenate([cloud[:, 2], self._z[keep]])
         self._seen_s = np.concatenate([np.full(len(cloud), float(time_s)), self._seen_s[keep]])
+        if len(recalled):
+            recalled = recalled[_static(self._odom_xy, self._seen_s, c.cell_m, c.memory_static_s)[len(cloud):]]
         return np.concatenate([cloud, recalled])
+
+
+def _static(odom_xy: np.ndarray, seen_s: np.ndarray, cell_m: float, min_span_s: float) -> np.ndarray:
+    """(N,) bool: the point's cell (``cell_m`` grid of the odometry frame) holds points seen over at least
+    ``min_span_s`` (latest minus earliest time, s)."""
+    if min_span_s <= 0.0:
+        return np.ones(len(seen_s), dtype=bool)
+    ij = np.floor(odom_xy / cell_m).astype(np.int64)
+    _, cell = np.unique(ij[:, 0] * (1 << 32) + ij[:, 1], return_inverse=True)
+    first = np.full(cell.max() + 1, np.inf)
+    last = np.full(cell.max() + 1, -np.inf)
+    np.minimum.at(first, cell, seen_s)
+    np.maximum.at(last, cell, seen_s)
+    return (last - first)[cell] >= min_span_s - 1e-9
 
 
 def _seen_through(points: np.ndarray, depth: np.ndarray, camera: PinholeCamera, mount: CameraMount,
