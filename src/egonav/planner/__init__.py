@@ -58,7 +58,7 @@ class PlannerConfig(StageConfig):
                                    "cell (odometry frame, cell_m) over at least this long: a walker's surface passes "
                                    "through a cell in less, a static obstacle's stays (0: every remembered point)",
                                    unit="s", source="our choice (measured: 90 % of the points walkers left beside "
-                                   "the robot had spans below it, 17 % of the static ones; docs/planner.md)",
+                                   "the robot had spans below it, 17–24 % of the static ones; docs/planner.md)",
                                    lo=0.0, hi=60.0)
     goal_sigma_m: float = param(0.5, doc="width of the distance term of a path's goal likelihood", unit="m",
                                 source="our choice (the paper's 'endpoints closer to w*')", lo=0.01, hi=10.0)

@@ -68,8 +68,11 @@ class ObstacleMemory:
         self._odom_xy = np.concatenate([odom_T_base.apply(cloud[:, :2].astype(float)), self._odom_xy[keep]])
         self._z = np.concatenate([cloud[:, 2], self._z[keep]])
         self._seen_s = np.concatenate([np.full(len(cloud), float(time_s)), self._seen_s[keep]])
-        if len(recalled):
-            recalled = recalled[_static(self._odom_xy, self._seen_s, c.cell_m, c.memory_static_s)[len(cloud):]]
+        if len(recalled):  # only the frame's points near the robot can share a cell with a recalled one
+            near = np.concatenate([np.hypot(cloud[:, 0], cloud[:, 1]) < c.memory_range_m + 2.0 * c.cell_m,
+                                   np.ones(len(recalled), dtype=bool)])
+            static = _static(self._odom_xy[near], self._seen_s[near], c.cell_m, c.memory_static_s)
+            recalled = recalled[static[-len(recalled):]]
         return np.concatenate([cloud, recalled])
 
 
