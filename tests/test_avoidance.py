@@ -74,7 +74,7 @@ def test_tracks_in_the_odometry_frame_are_seen_from_the_robot():
 
 
 def test_a_person_walking_at_a_standing_robot_is_closing_in():
-    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, Trail(0.1))
+    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, Trail(0.1, 0.23))
     assert awareness.closing_in(_people((2.0, 0.0), (-1.0, 0.0)))  # gap 0.32 m within 2 s
     assert not awareness.closing_in(_people((2.0, 0.0), (1.0, 0.0)))  # walking away
     assert not awareness.closing_in(_people((2.0, 1.5), (-1.0, 0.0)))  # passes 1.5 m aside
@@ -95,7 +95,7 @@ def _grid_with(points: np.ndarray):
 def test_a_walking_person_becomes_a_person_and_a_post_never_does():
     from egonav.perception.synthetic_tracks import disc_surface_points
 
-    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, Trail(0.1))
+    awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, Trail(0.1, 0.23))
     post = disc_surface_points(np.array([2.0, 1.5]), 0.15, np.zeros(2))
     found = []
     for k in range(10):  # 2 s at 5 Hz, walking +y at 1 m/s from (2.5, −1.5)
@@ -109,15 +109,15 @@ def test_a_walking_person_becomes_a_person_and_a_post_never_does():
 
 
 def test_backing_away_stops_once_the_allowance_is_used():
-    trail = Trail(0.1)
+    trail = Trail(0.1, 0.23)
     awareness = PeopleAwareness(CONFIG, ROBOT_RADIUS, trail)
     for x in np.arange(0.0, 2.01, 0.1):
         trail.drove(Pose2D(float(x), 0.0, 0.0), 0.5)
-    assert awareness.back_away_room_m(Pose2D(2.0, 0.0, 0.0)) == pytest.approx(0.6)
-    assert awareness.back_away_room_m(Pose2D(1.7, 0.0, 0.0)) == pytest.approx(0.3)  # 0.3 m backed already
-    assert awareness.back_away_room_m(Pose2D(1.4, 0.0, 0.0)) == pytest.approx(0.0, abs=1e-9)
+    assert awareness.back_away_room_m(Pose2D(2.0, 0.0, 0.0), np.zeros((0, 3))) == pytest.approx(0.6)
+    assert awareness.back_away_room_m(Pose2D(1.7, 0.0, 0.0), np.zeros((0, 3))) == pytest.approx(0.3)  # 0.3 m backed already
+    assert awareness.back_away_room_m(Pose2D(1.4, 0.0, 0.0), np.zeros((0, 3))) == pytest.approx(0.0, abs=1e-9)
     awareness.drove(0.3)  # driving forward again begins a new encounter
-    assert awareness.back_away_room_m(Pose2D(1.4, 0.0, 0.0)) == pytest.approx(0.6)
+    assert awareness.back_away_room_m(Pose2D(1.4, 0.0, 0.0), np.zeros((0, 3))) == pytest.approx(0.6)
 
 
 def test_the_planner_passes_behind_a_crossing_person():

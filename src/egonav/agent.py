@@ -75,7 +75,8 @@ class EgoNavAgent:
         self.planner = FalcoPlanner(config.planner, np.degrees(camera.hfov_rad))
         self.follower = PathFollower(config.planner, control_period_s)
         self.obstacles = ObstacleMemory(config.planner)
-        self.trail = Trail(config.planner.trail_tolerance_m, control_period_s=control_period_s)
+        self.trail = Trail(config.planner.trail_tolerance_m, config.planner.robot_radius_m + config.planner.cell_m,
+                           control_period_s=control_period_s)
         self.back_off = BackOff(config.planner, self.trail, control_period_s)
         self.awareness = PeopleAwareness(config.avoidance, config.planner.robot_radius_m,
                                          self.trail) if config.avoidance.enabled else None
@@ -370,13 +371,13 @@ class EgoNavAgent:
         side = (plan.escape_sign if plan.status == "blocked" else 0.0) or 1.0
         return Command(0.0, side * planner.max_yaw_rate_radps)
 
-    def _backing_away(self, plan, people: People) -> Command | None:
-        """Reverse when no path is free and a person closes in, as far as the way back is known (None: follow
-        the plan, which yields where a path is free)."""
+    def _backing_away(self, plan, people: People, cloud: np.ndarray) -> Command | None:
+        """Reverse when no path is free and a person closes in, as far as the way back is known and clear of
+        ``cloud`` (None: follow the plan, which yields where a path is free)."""
         if plan.status == "path" or not self.awareness.closing_in(people):
             return None
         speed = self.config.avoidance.back_away_speed_mps
-        if self.awareness.back_away_room_m(self._dead_reckoned) < speed * self.dt:
+        if self.awareness.back_away_room_m(self._dead_reckoned, cloud) < speed * self.dt:
             return None
         return self.follower.back(speed)
 
@@ -434,8 +435,8 @@ class EgoNavAgent:
             if people is not None and plan.status == "blocked" and self.awareness.in_the_way(
                     people, self.camera.hfov_rad / 2):
                 plan = dataclasses.replace(plan, status="wait", reason="a person is in the way: wait")
-            command = self._backing_away(plan, people) if people is not None else None
-            back_off = self.back_off.step(plan.status, self._dead_reckoned) if command is None else None
+            command = self._backing_away(plan, people, cloud) if people is not None else None
+            back_off = self.back_off.step(plan.status, self._dead_reckoned, cloud) if command is None else None
             if back_off is not None:
                 command = self.follower.back(back_off)
             if command is None:

@@ -103,9 +103,10 @@ class PlannerConfig(StageConfig):
                               "leave what the robot stands within the clearance of)", lo=0.0, hi=2.0)
     back_off_speed_mps: float = param(0.15, doc="reverse speed while backing off", unit="m/s",
                                       source="our choice (V_min)", lo=0.01, hi=2.0)
-    trail_tolerance_m: float = param(0.1, doc="reversing (backing off, or away from a person) only along the odometry "
+    trail_tolerance_m: float = param(0.05, doc="reversing (backing off, or away from a person) only along the odometry "
                                      "trail: every point of the way back lies within this of it", unit="m",
-                                     source="our choice", lo=0.01, hi=1.0)
+                                     source="our choice (one cell_m; with 0.1 m, five cornered robots 4.5 cm from "
+                                     "an unseen obstacle reversed into it; docs/planner.md)", lo=0.01, hi=1.0)
     stuck_timeout_s: float = param(5.0, doc="the agent stops (stuck) after every path has been blocked this long",
                                    unit="s", source="our choice (25 cycles at 5 Hz)", lo=0.0, hi=600.0)
 

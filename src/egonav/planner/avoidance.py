@@ -193,9 +193,10 @@ class PeopleAwareness:
         gap = np.hypot(*(p + v * t_closest[:, None]).T) - c.person_radius_m - self.robot_radius_m
         return bool(((closing > c.closing_speed_mps) & (gap < c.back_away_gap_m)).any())
 
-    def back_away_room_m(self, odom_T_base: Pose2D) -> float:
-        """How much farther the robot may reverse now: along its trail, within this encounter's allowance."""
+    def back_away_room_m(self, odom_T_base: Pose2D, obstacles: np.ndarray) -> float:
+        """How much farther the robot may reverse now: along its trail, clear of ``obstacles`` (base-frame
+        points, m), within this encounter's allowance."""
         if self._back_from is None:
             self._back_from = odom_T_base
         backed_m = math.hypot(odom_T_base.x - self._back_from.x, odom_T_base.y - self._back_from.y)
-        return self.trail.room_behind_m(odom_T_base, self.config.back_away_max_m - backed_m)
+        return self.trail.room_behind_m(odom_T_base, self.config.back_away_max_m - backed_m, obstacles)
