@@ -132,6 +132,7 @@ def test_a_point_seen_once_is_not_recalled_by_the_static_rule():
     _seen_at(memory, {0.0: (0.8, 0.0)})
     assert len(memory.merge(EMPTY, _depth(np.nan), CAMERA, MOUNT, Pose2D.identity(), 0.2)) == 0
     assert memory.size == 1  # remembered, not recalled: a later sight in its cell can confirm it
+    np.testing.assert_allclose(memory.unrecalled, [[0.8, 0.0, 0.3]])  # and kept clear of when reversing
 
 
 @pytest.mark.parametrize("last_s, recalled", [(0.6, True), (0.4, False)])

@@ -435,8 +435,9 @@ class EgoNavAgent:
             if people is not None and plan.status == "blocked" and self.awareness.in_the_way(
                     people, self.camera.hfov_rad / 2):
                 plan = dataclasses.replace(plan, status="wait", reason="a person is in the way: wait")
-            command = self._backing_away(plan, people, cloud) if people is not None else None
-            back_off = self.back_off.step(plan.status, self._dead_reckoned, cloud) if command is None else None
+            behind = np.concatenate([cloud, self.obstacles.unrecalled])  # what reversing keeps clear of
+            command = self._backing_away(plan, people, behind) if people is not None else None
+            back_off = self.back_off.step(plan.status, self._dead_reckoned, behind) if command is None else None
             if back_off is not None:
                 command = self.follower.back(back_off)
             if command is None:

@@ -32,7 +32,12 @@ __all__ = ["ObstacleMemory"]
 
 
 class ObstacleMemory:
-    """Obstacle points of recent cycles (odometry frame, metres) with the time each was last seen (s)."""
+    """Obstacle points of recent cycles (odometry frame, metres) with the time each was last seen (s).
+
+    ``unrecalled``: (K, 3) base-frame points the last merge kept but did not recall (cells seen for less than
+    ``memory_static_s``); reversing keeps clear of them too, where a walker's trail only ends a reverse early
+    and a table's edge seen for a moment would be driven into.
+    """
 
     def __init__(self, config: PlannerConfig) -> None:
         self.config = config
@@ -42,6 +47,7 @@ class ObstacleMemory:
         self._odom_xy = np.zeros((0, 2))
         self._z = np.zeros(0, dtype=np.float32)
         self._seen_s = np.zeros(0)
+        self.unrecalled = np.zeros((0, 3), dtype=np.float32)
 
     @property
     def size(self) -> int:
@@ -71,8 +77,10 @@ class ObstacleMemory:
         if len(recalled):  # only the frame's points near the robot can share a cell with a recalled one
             near = np.concatenate([np.hypot(cloud[:, 0], cloud[:, 1]) < c.memory_range_m + 2.0 * c.cell_m,
                                    np.ones(len(recalled), dtype=bool)])
-            static = _static(self._odom_xy[near], self._seen_s[near], c.cell_m, c.memory_static_s)
-            recalled = recalled[static[-len(recalled):]]
+            static = _static(self._odom_xy[near], self._seen_s[near], c.cell_m, c.memory_static_s)[-len(recalled):]
+            recalled, self.unrecalled = recalled[static], recalled[~static]
+        else:
+            self.unrecalled = np.zeros((0, 3), dtype=np.float32)
         return np.concatenate([cloud, recalled])
 
 
