@@ -3,7 +3,7 @@
 The camera looks forward, so the way back is known free only where the body has just passed. :class:`Trail`
 keeps the odometry positions of the last ``trail_s`` seconds of forward driving and says how far the robot may
 reverse straight from a pose while every point of the way back stays within ``tolerance_m`` of them and the body
-stays ``clearance_m`` from every obstacle point the agent knows there (the frame's and the obstacle memory's):
+stays ``clearance_m`` from every obstacle point the agent knows there (the frame's and all the obstacle memory holds):
 the trail is the dead-reckoned way, up to ``tolerance_m`` beside the true one, and a robot cornered 5 cm from a
 table's edge reversed into it on the trail alone. Backing away from a person (:mod:`egonav.planner.avoidance`)
 and backing off when cornered (:class:`BackOff`) reverse only that far.
