@@ -123,7 +123,7 @@ class EgoNavAgent:
         if topomap.num_nodes < 2:
             raise ValueError("navigation needs a map of at least 2 nodes")
         self.topomap, self.goal = topomap, int(goal_node)
-        self.nodes = NodeDescriptors(topomap, self.vpr.name, self.vpr.dim)
+        self.nodes = NodeDescriptors.for_backend(topomap, self.vpr)
         self.localizer = SequenceLocalizer(topomap, self.nodes, self.config.localization)
         closed_loop = self.config.localization.recovery_mode == "closed-loop"
         self.recovery = (ClosedLoopRecovery if closed_loop else Recovery)(self.localizer, self.config.localization,

@@ -69,7 +69,7 @@ def find_goal_node(topomap: TopoMap, image: np.ndarray, descriptor: DescriptorBa
     """
     if not 0.0 < max_distance_ratio <= 1.0:
         raise ValueError(f"max_distance_ratio must be in (0, 1], got {max_distance_ratio}")
-    nodes = NodeDescriptors(topomap, descriptor.name, descriptor.dim)
+    nodes = NodeDescriptors.for_backend(topomap, descriptor)
     query = descriptor.describe([image])[0]
     similarity = nodes.similarity(query)
     xy = topomap.poses[:, :2]

@@ -36,6 +36,10 @@ class VprConfig(StageConfig):
     checkpoint: str = param("", doc="checkpoint file of a learned backend ('' for weight-free backends and for "
                             "vpr-sim's shipped weights)", source="user")
     runtime: str = runtime_param("the learned backends (vpr-sim, mixvpr)")
+    hog_max_shift: int = param(
+        2, doc="hog: a query and a view are compared over horizontal offsets of up to this many HOG block columns "
+        "(11.25° of the 90° view each; 0: the plain cosine)", unit="block columns",
+        source="our choice, measured by `egonav evaluate vpr` on held-out scenes (docs/localization.md)", lo=0, hi=6)
 
 
 def vpr_overrides(spec: str) -> dict[str, str]:

@@ -99,7 +99,7 @@ def evaluate_vpr(backends: dict[str, VprConfig], scenes: Sequence[tuple[str, int
         truth = np.array([int(np.argmin(np.linalg.norm(base_map.poses[:, :2] - p[:2], axis=1))) for p in poses])
         for label, backend in made.items():
             topomap = base_map.with_descriptors(describe_map(base_map, backend))
-            nodes = NodeDescriptors(topomap, backend.name, backend.dim)
+            nodes = NodeDescriptors.for_backend(topomap, backend)
             q = backend.describe(images)
             errors[label, "single"] += [hops[int(np.argmax(nodes.similarity(d))), t] for d, t in zip(q, truth)]
             tracker = PathTracker(path, nodes, LocalizationConfig())
