@@ -62,7 +62,7 @@ def timings(backends: list[str], robot: RobotConfig) -> None:
         big = TopoMap(np.column_stack([np.arange(n) * 0.25, np.zeros(n), np.zeros(n)]),
                       tuple(MapView(rgb, None, 0, i, 0.0) for i in range(n)), np.arange(n),
                       np.column_stack([np.arange(n - 1), np.arange(1, n)]), DescriptorSet(backend.name, vectors))
-        nodes = NodeDescriptors(big, backend.name, backend.dim)
+        nodes = NodeDescriptors.for_backend(big, backend)
         tracker = PathTracker(np.arange(n), nodes, LocalizationConfig())
         t_window = time_ms(lambda: tracker.step(vectors[tracker.m]), 200)[0]
         seq = SequenceLocalizer(big, nodes, LocalizationConfig())

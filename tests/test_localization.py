@@ -165,6 +165,21 @@ def test_recovery_gives_up_after_its_tries_and_stops():
     assert rec.step(d[13]).phase is Phase.FAILED
 
 
+def test_a_backtrack_ends_where_the_way_back_is_not_clear():
+    topomap = _aliased_chain()
+    cfg = LocalizationConfig(backtrack_steps=3, sequence_keyframes=2, keyframe_spacing_m=0.1, creep_speed_mps=0.1)
+    rec = Recovery(SequenceLocalizer(topomap, NodeDescriptors(topomap, "test", 64), cfg), cfg, control_period_s=1.0)
+    for v in (0.2, 0.2, 0.3):
+        rec.record(Command(v, 0.1))
+    rec.start()
+    d = topomap.descriptors.vectors
+    replayed = rec.step(d[14], room_behind_m=0.3)  # the newest command reverses 0.3 m: exactly the room there is
+    assert replayed.phase is Phase.BACKTRACKING and replayed.command == Command(-0.3, -0.1)
+    cut = rec.step(d[13], room_behind_m=0.15)  # the next would reverse 0.2 m into an obstacle 0.15 m behind
+    assert cut.phase is Phase.RELOCALIZING and cut.command.v_mps >= 0.0
+    assert not rec._buffer  # nothing more is replayed
+
+
 def test_a_creep_turned_in_place_adds_no_keyframe_and_a_full_turn_gives_the_try_up():
     topomap = _aliased_chain()
     cfg = LocalizationConfig(backtrack_steps=1, sequence_keyframes=2, max_sequence_keyframes=4, max_recovery_tries=2,

@@ -4,8 +4,18 @@ import numpy as np
 import pytest
 
 from egonav.check import check_descriptor, synthetic_frame
+from egonav.topomap import DescriptorSet, MapView, TopoMap
 from egonav.vpr import VprConfig, make_descriptor
-from egonav.vpr.classical import HogBackend, ThumbnailBackend
+from egonav.vpr.classical import HogBackend, ThumbnailBackend, shifted_grid_similarity
+from egonav.vpr.matching import NodeDescriptors
+
+
+def _chain_map(descriptors: DescriptorSet) -> TopoMap:
+    n = len(descriptors.vectors)
+    rgb = np.zeros((16, 16, 3), np.uint8)
+    return TopoMap(np.column_stack([np.arange(n) * 0.25, np.zeros(n), np.zeros(n)]),
+                   tuple(MapView(rgb, None, 0, i, 0.0) for i in range(n)), np.arange(n),
+                   np.column_stack([np.arange(n - 1), np.arange(1, n)]), descriptors)
 
 
 @pytest.mark.parametrize("backend", [HogBackend(), ThumbnailBackend()], ids=["hog", "thumbnail"])
@@ -67,3 +77,45 @@ def test_images_of_different_sizes_in_one_batch_are_refused():
 def test_tiny_images_are_refused():
     with pytest.raises(ValueError, match="too small"):
         ThumbnailBackend().describe([np.zeros((8, 8, 3), np.uint8)])
+
+
+def test_shifted_grid_similarity_at_offset_zero_is_the_cosine():
+    rng = np.random.default_rng(0)
+    q, r = rng.standard_normal((3, 60)), rng.standard_normal((4, 60))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    r /= np.linalg.norm(r, axis=1, keepdims=True)
+    np.testing.assert_allclose(shifted_grid_similarity(q, r, (2, 5), 0), q @ r.T, atol=1e-6)
+
+
+def test_shifted_grid_similarity_lines_up_a_grid_moved_by_one_column():
+    # one row of three one-value cells: query (1, 2, 0) against reference (2, 0, 5); at offset +1 query
+    # columns 1..2 = (2, 0) meet reference columns 0..1 = (2, 0): cosine 1
+    q, r = np.array([[1.0, 2.0, 0.0]]), np.array([[2.0, 0.0, 5.0]])
+    assert shifted_grid_similarity(q, r, (1, 3), 0)[0, 0] == pytest.approx(2.0 / (np.sqrt(5) * np.sqrt(29)))
+    assert shifted_grid_similarity(q, r, (1, 3), 1)[0, 0] == pytest.approx(1.0)
+
+
+def test_shifted_grid_similarity_refuses_descriptors_that_are_not_the_grid():
+    with pytest.raises(ValueError, match="grids of 2×5"):
+        shifted_grid_similarity(np.ones((1, 61)), np.ones((1, 61)), (2, 5), 1)
+
+
+def test_hog_matches_a_view_turned_by_two_block_columns():
+    blocks = np.random.default_rng(5).integers(0, 256, (12, 16, 3), dtype=np.uint8)
+    rgb = np.kron(blocks, np.ones((20, 20, 1), np.uint8))  # 320×240 of random 20 px squares
+    turned = np.roll(rgb, 2 * rgb.shape[1] // 8, axis=1)  # two of the eight 10 px cells of the 80 px image
+    plain, shifted = HogBackend(max_shift=0), HogBackend(max_shift=2)
+    a, b = plain.describe([rgb, turned])
+    assert shifted.similarity(a[None], b[None])[0, 0] > 0.99
+    assert plain.similarity(a[None], b[None])[0, 0] < 0.95
+
+
+def test_the_config_sets_hogs_offsets_and_the_node_matcher_uses_them():
+    backend = make_descriptor(VprConfig(hog_max_shift=1))
+    assert backend.max_shift == 1
+    rng = np.random.default_rng(1)
+    vectors = rng.random((3, backend.dim)).astype(np.float32)
+    vectors /= np.linalg.norm(vectors, axis=1, keepdims=True)
+    topomap = _chain_map(DescriptorSet(backend.name, vectors))
+    nodes = NodeDescriptors.for_backend(topomap, backend)
+    np.testing.assert_allclose(nodes.similarity(vectors[0]), backend.similarity(vectors[:1], vectors)[0], atol=1e-6)

@@ -41,7 +41,7 @@ from egonav.planner.falco import FalcoPlanner, obstacle_cloud
 from egonav.planner.follower import PathFollower
 from egonav.planner.memory import ObstacleMemory
 from egonav.planner.modulation import default_params, modulate
-from egonav.planner.trail import BackOff, Trail
+from egonav.planner.trail import BackOff, Trail, reverse_clearance_m
 from egonav.prediction import make_predictor
 from egonav.prediction.base import SubgoalQuery, WaypointPredictor
 from egonav.prediction.map_poses import heading_offset
@@ -341,12 +341,20 @@ class EgoNavAgent:
         """One step of the recovery machine; closed-loop targets are driven to by the planner, which checks
         the way against the depth."""
         if not isinstance(self.recovery, ClosedLoopRecovery):
-            return self.recovery.step(descriptor)
+            return self.recovery.step(descriptor, self._room_behind_m(obs))
         result = self.recovery.step(descriptor, self._dead_reckoned)
         if result.target is None:
             return result
         plan = self.planner.plan(self._obstacle_cloud(obs), result.target, default_params(self.config.planner))
         return dataclasses.replace(result, command=self.follower.command(plan, result.target))
+
+    def _room_behind_m(self, obs: Observation) -> float:
+        """How far (m) the robot may reverse straight before its disc (radius + one cell) touches an obstacle point
+        it knows of: the frame's, the memory's recalled and unrecalled ones (inf without the Falco planner)."""
+        if self.config.planner.kind != "falco":
+            return math.inf
+        behind = np.concatenate([self._obstacle_cloud(obs), self.obstacles.unrecalled])
+        return reverse_clearance_m(behind, self.trail.clearance_m)
 
     def _obstacle_cloud(self, obs: Observation) -> np.ndarray:
         """The planner's obstacle points for ``obs`` (base frame): its depth's cloud with the remembered points it

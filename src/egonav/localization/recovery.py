@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -39,7 +40,8 @@ class Recovery:
     """Backtrack, relocalize by sequence matching, hand back the node to replan from; or give up.
 
     While TRACKING, every executed command is recorded in a buffer of ``backtrack_steps``. ``start()``
-    switches to BACKTRACKING: each cycle replays the newest buffered command negated, and the view is
+    switches to BACKTRACKING: each cycle replays the newest buffered command negated (until a reversing one would
+    bring the robot into an obstacle it knows of behind it: our safety addition), and the view is
     kept as a keyframe whenever the replayed motion has covered ``keyframe_spacing_m``. When the buffer is
     empty, RELOCALIZING matches the keyframes against the whole map; an ambiguous match creeps forward
     slowly collecting more keyframes (up to ``max_sequence_keyframes``; the agent steers the creep along a
@@ -100,14 +102,18 @@ class Recovery:
         self.start()
         return RecoveryStep(self.phase, Command.stop())
 
-    def step(self, descriptor: np.ndarray) -> RecoveryStep:
-        """Advance the machine with the current view's descriptor."""
+    def step(self, descriptor: np.ndarray, room_behind_m: float = math.inf) -> RecoveryStep:
+        """Advance the machine with the current view's descriptor. ``room_behind_m``: how far (m) the robot may
+        reverse before it touches an obstacle it knows of; a backtrack whose next replayed command would reverse
+        further ends there and relocalizes from where it stands."""
         if self.phase in (Phase.TRACKING, Phase.FAILED):
             return RecoveryStep(self.phase, Command.stop() if self.phase is Phase.FAILED else None)
         if not self._keyframes or self._travel >= self.spacing:
             self._keyframes.append(np.asarray(descriptor, dtype=np.float32))
             self._travel = 0.0
         if self.phase is Phase.BACKTRACKING:
+            if self._buffer and self._buffer[-1].v_mps * self.dt > room_behind_m:
+                self._buffer.clear()  # the way back is no longer clear: no more replay
             if self._buffer:
                 cmd = self._buffer.pop()
                 self._travel += abs(cmd.v_mps) * self.dt
