@@ -24,14 +24,16 @@ def test_builtin_descriptors_honour_the_protocol(backend):
 
 
 def test_dims_follow_from_the_settings():
-    # HOG 80×60 in 10 px cells: 7×5 blocks of 2×2 cells × 9 orientations
-    assert HogBackend().dim == 7 * 5 * 4 * 9 == 1260
+    # HOG 80×60 in 10 px cells: 7×5 blocks of 2×2 cells × 9 orientations, and each block's chromaticity (r, g)
+    assert HogBackend().dim == 7 * 5 * (4 * 9 + 2) == 1330
+    assert HogBackend(colour_weight=0.0).dim == 7 * 5 * 4 * 9 == 1260
     assert ThumbnailBackend().dim == 40 * 30
-    assert HogBackend(width=40, height=30, cell=10).dim == 3 * 2 * 36
+    assert HogBackend(width=40, height=30, cell=10, colour_weight=0.0).dim == 3 * 2 * 36
 
 
 def test_names_carry_the_settings_so_descriptors_are_never_mixed():
-    assert HogBackend().name == "hog-80x60-c10" and ThumbnailBackend().name == "thumbnail-40x30-p5"
+    assert HogBackend().name == "hog-80x60-c10-rg10" and ThumbnailBackend().name == "thumbnail-40x30-p5"
+    assert HogBackend(colour_weight=0.0).name == "hog-80x60-c10"
     assert HogBackend(cell=5).name != HogBackend().name
 
 
@@ -119,3 +121,36 @@ def test_the_config_sets_hogs_offsets_and_the_node_matcher_uses_them():
     topomap = _chain_map(DescriptorSet(backend.name, vectors))
     nodes = NodeDescriptors.for_backend(topomap, backend)
     np.testing.assert_allclose(nodes.similarity(vectors[0]), backend.similarity(vectors[:1], vectors)[0], atol=1e-6)
+
+
+def test_a_grey_image_adds_no_colour_to_hog():
+    grey = np.repeat(synthetic_frame(seed=6).rgb.mean(axis=2, keepdims=True).astype(np.uint8), 3, axis=2)
+    with_colour = HogBackend().describe([grey])[0].reshape(5, 7, 38)
+    plain = HogBackend(colour_weight=0.0).describe([grey])[0].reshape(5, 7, 36)
+    np.testing.assert_allclose(with_colour[..., 36:], 0.0, atol=1e-4)
+    np.testing.assert_allclose(with_colour[..., :36], plain, atol=1e-4)
+
+
+def test_hogs_block_colour_is_the_chromaticity_less_the_images_mean():
+    rgb = np.zeros((240, 320, 3), np.uint8)
+    rgb[:, :160] = (200, 100, 100)  # left half reddish: r = 0.5, g = 0.25
+    rgb[:, 160:] = (100, 100, 200)  # right half bluish: r = g = 0.25
+    chroma = HogBackend()._block_chroma(rgb)
+    # image mean (0.375, 0.25); block column 0 lies in the left half, column 6 in the right, column 3 straddles
+    np.testing.assert_allclose(chroma[:, 0], [[0.125, 0.0]] * 5, atol=2e-3)
+    np.testing.assert_allclose(chroma[:, 6], [[-0.125, 0.0]] * 5, atol=2e-3)
+    np.testing.assert_allclose(chroma[:, 3], [[0.0, 0.0]] * 5, atol=2e-3)
+
+
+def test_hogs_colour_tells_apart_two_rooms_of_one_layout():
+    blocks = np.random.default_rng(7).integers(60, 200, (12, 16), dtype=np.uint8)
+    grey = np.kron(blocks, np.ones((20, 20), np.uint8))
+    warm = np.stack([grey, (grey * 0.8).astype(np.uint8), (grey * 0.6).astype(np.uint8)], axis=2)
+    warm[120:] = np.stack([grey[120:] * 0.6, grey[120:] * 0.8, grey[120:]], axis=2).astype(np.uint8)  # blue floor
+    cool = warm.copy()
+    cool[120:] = warm[120:, :, ::-1]  # the same room with a warm floor
+    plain, coloured = HogBackend(colour_weight=0.0), HogBackend()
+    a, b = plain.describe([warm, cool])
+    c, d = coloured.describe([warm, cool])
+    assert float(a @ b) > 0.97  # grey HOG sees one room twice
+    assert float(c @ d) < float(a @ b) - 0.1

@@ -40,6 +40,10 @@ class VprConfig(StageConfig):
         2, doc="hog: a query and a view are compared over horizontal offsets of up to this many HOG block columns "
         "(11.25° of the 90° view each; 0: the plain cosine)", unit="block columns",
         source="our choice, measured by `egonav evaluate vpr` on held-out scenes (docs/localization.md)", lo=0, hi=6)
+    hog_colour_weight: float = param(
+        10.0, doc="hog: weight of each block's mean chromaticity (r, g less the image's mean) appended to its 36 HOG "
+        "values (0: grey HOG alone)", source="our choice, measured on held-out scenes (docs/localization.md)",
+        lo=0.0, hi=100.0)
 
 
 def vpr_overrides(spec: str) -> dict[str, str]:

@@ -1,7 +1,8 @@
 """Weight-free descriptors: patch-normalised thumbnails and HOG.
 
 ``hog`` (the default): histograms of oriented gradients (9 orientations, 10×10-pixel cells, 2×2-cell
-blocks) of the grey image reduced to 80×60; 1260-d, a grid of 5 × 7 blocks. Two HOG descriptors are
+blocks) of the grey image reduced to 80×60, each block's 36 values followed by its mean chromaticity (r, g)
+less the image's mean, weighted by ``colour_weight`` (10); 1330-d, a grid of 5 × 7 blocks. Two HOG descriptors are
 compared over horizontal offsets of up to ``max_shift`` block columns (11.25° of the 90° view each), so a
 place seen turned by up to about 20° still lines up (:func:`shifted_grid_similarity`). ``thumbnail``: the grey image reduced by area averaging to 40×30, each value normalised by
 the mean and spread of its 5×5 neighbourhood (local contrast normalisation, robust to lighting changes),
@@ -93,10 +94,12 @@ class HogBackend:
     height: int = 60
     cell: int = 10
     max_shift: int = 2
+    colour_weight: float = 10.0
 
     @property
     def name(self) -> str:
-        return f"hog-{self.width}x{self.height}-c{self.cell}"
+        colour = f"-rg{self.colour_weight:g}" if self.colour_weight else ""
+        return f"hog-{self.width}x{self.height}-c{self.cell}{colour}"
 
     @property
     def grid(self) -> tuple[int, int]:
@@ -106,7 +109,7 @@ class HogBackend:
     @property
     def dim(self) -> int:
         rows, columns = self.grid
-        return rows * columns * 4 * 9
+        return rows * columns * (4 * 9 + (2 if self.colour_weight else 0))
 
     def similarity(self, queries: np.ndarray, refs: np.ndarray) -> np.ndarray:
         """(L, V) similarity of (L, dim) queries to (V, dim) views: the best cosine over horizontal offsets of up
@@ -116,10 +119,27 @@ class HogBackend:
     def describe(self, images: Sequence[np.ndarray]) -> np.ndarray:
         from skimage.feature import hog
 
-        rows = [hog(_grey_resized(img, (self.width, self.height)), orientations=9,
-                    pixels_per_cell=(self.cell, self.cell), cells_per_block=(2, 2), block_norm="L2-Hys",
-                    feature_vector=True) for img in check_images(images)]
+        rows = []
+        for img in check_images(images):
+            blocks = hog(_grey_resized(img, (self.width, self.height)), orientations=9,
+                         pixels_per_cell=(self.cell, self.cell), cells_per_block=(2, 2), block_norm="L2-Hys",
+                         feature_vector=False)
+            blocks = blocks.reshape(*self.grid, -1)
+            if self.colour_weight:
+                blocks = np.concatenate([blocks, self.colour_weight * self._block_chroma(img)], axis=2)
+            rows.append(blocks.ravel())
         return normalise_rows(np.stack(rows))
+
+    def _block_chroma(self, img: np.ndarray) -> np.ndarray:
+        """(rows, columns, 2) mean chromaticity r, g (r + g + b = 1) of each block's pixels in the reduced image,
+        less the whole image's mean (grey world: a colour cast of the light shifts every block alike)."""
+        small = np.asarray(Image.fromarray(img).resize((self.width, self.height), Image.BOX), dtype=np.float32)
+        chroma = (small[..., :2] + 1.0) / (small.sum(axis=2, keepdims=True) + 3.0)  # grey (black too): 1/3 each
+        chroma -= chroma.reshape(-1, 2).mean(axis=0)
+        cells_y, cells_x = self.height // self.cell, self.width // self.cell
+        cells = chroma[:cells_y * self.cell, :cells_x * self.cell].reshape(
+            cells_y, self.cell, cells_x, self.cell, 2).mean(axis=(1, 3))
+        return (cells[:-1, :-1] + cells[1:, :-1] + cells[:-1, 1:] + cells[1:, 1:]) / 4.0
 
 
 def thumbnail_backend(config: VprConfig) -> ThumbnailBackend:
@@ -128,5 +148,5 @@ def thumbnail_backend(config: VprConfig) -> ThumbnailBackend:
 
 
 def hog_backend(config: VprConfig) -> HogBackend:
-    """Registry factory of ``hog`` (``vpr.hog_max_shift``)."""
-    return HogBackend(max_shift=config.hog_max_shift)
+    """Registry factory of ``hog`` (``vpr.hog_max_shift``, ``vpr.hog_colour_weight``)."""
+    return HogBackend(max_shift=config.hog_max_shift, colour_weight=config.hog_colour_weight)

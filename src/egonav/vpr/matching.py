@@ -32,7 +32,7 @@ def describe_map(topomap: TopoMap, backend: DescriptorBackend, batch: int = 64) 
 
 
 def _registry_name(backend_name: str) -> str:
-    """The registry name a backend's ``name`` starts with ('hog-80x60-c10' → 'hog', 'vpr-sim-256' → 'vpr-sim')."""
+    """The registry name a backend's ``name`` starts with ('hog-80x60-c10-rg10' → 'hog', 'vpr-sim-256' → 'vpr-sim')."""
     from egonav.vpr import DESCRIPTORS
 
     known = [n for n in DESCRIPTORS.names() if backend_name.startswith(n)]
