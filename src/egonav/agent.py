@@ -350,11 +350,15 @@ class EgoNavAgent:
 
     def _room_behind_m(self, obs: Observation) -> float:
         """How far (m) the robot may reverse straight before its disc (radius + one cell) touches an obstacle point
-        it knows of: the frame's, the memory's recalled and unrecalled ones (inf without the Falco planner)."""
+        it knows of (inf without the Falco planner)."""
         if self.config.planner.kind != "falco":
             return math.inf
-        behind = np.concatenate([self._obstacle_cloud(obs), self.obstacles.unrecalled])
-        return reverse_clearance_m(behind, self.trail.clearance_m)
+        return reverse_clearance_m(self._known_obstacles(obs), self.trail.clearance_m)
+
+    def _known_obstacles(self, obs: Observation) -> np.ndarray:
+        """Every obstacle point (base frame) the agent knows of: the planner's cloud and the remembered points the
+        memory keeps without recalling them."""
+        return np.concatenate([self._obstacle_cloud(obs), self.obstacles.unrecalled])
 
     def _obstacle_cloud(self, obs: Observation) -> np.ndarray:
         """The planner's obstacle points for ``obs`` (base frame): its depth's cloud with the remembered points it
@@ -443,7 +447,7 @@ class EgoNavAgent:
             if people is not None and plan.status == "blocked" and self.awareness.in_the_way(
                     people, self.camera.hfov_rad / 2):
                 plan = dataclasses.replace(plan, status="wait", reason="a person is in the way: wait")
-            behind = np.concatenate([cloud, self.obstacles.unrecalled])  # what reversing keeps clear of
+            behind = self._known_obstacles(obs)  # what reversing keeps clear of
             command = self._backing_away(plan, people, behind) if people is not None else None
             back_off = self.back_off.step(plan.status, self._dead_reckoned, behind) if command is None else None
             if back_off is not None:
