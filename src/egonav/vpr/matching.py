@@ -80,7 +80,7 @@ class NodeDescriptors:
         return q
 
     def similarity(self, query: np.ndarray) -> np.ndarray:
-        """(N,) best-view cosine similarity for one (D,) query, or (L, N) for (L, D) queries."""
+        """(N,) best-view similarity (``compare``) for one (D,) query, or (L, N) for (L, D) queries."""
         q = self._check(query)
         views = self.compare(np.atleast_2d(q), self.vectors)  # (L, V)
         sims = np.maximum.reduceat(views, self._starts, axis=-1)
@@ -92,7 +92,7 @@ class NodeDescriptors:
         return [self.view_order[self._starts[n]:ends[n]] for n in np.asarray(nodes)]
 
     def view_similarity(self, query: np.ndarray, views: np.ndarray) -> np.ndarray:
-        """Cosine similarity of one (D,) query to each of the given views (indices into the map's views)."""
+        """Similarity (``compare``) of one (D,) query to each of the given views (indices into the map's views)."""
         return self.compare(self._check(query)[None], self.by_view[np.asarray(views, dtype=np.int64)])[0]
 
     def similarity_of_views(self, query: np.ndarray, view_sets: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
