@@ -185,6 +185,17 @@ def test_once_faced_without_a_registration_the_search_turns_on_from_the_goal_hea
     assert wrapped.omega_radps == pytest.approx(-0.5)
 
 
+def test_the_search_turns_on_the_way_the_facing_turn_went():
+    arrival = _arrival()
+    blind = np.full((CAMERA.height, CAMERA.width), np.nan, dtype=np.float32)
+    assert arrival.step(_wall_depth(3.0), _wall_depth(2.0), goal_view=7, odometry=Pose2D.identity()).action == "home"
+    assert arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(1.0, 0.0, 0.2)).omega_radps == -1.0
+    # faced: turning back counter-clockwise would return to the views it came from, cycle after cycle
+    searches = [arrival.step(blind, _wall_depth(2.0), goal_view=7, odometry=Pose2D(1.0, 0.0, -0.2 * k))
+                for k in range(3)]
+    assert [(a.action, a.omega_radps) for a in searches] == [("search", -1.0)] * 3
+
+
 def test_an_unconfirmed_registration_at_the_goal_turns_toward_its_heading_for_the_confirming_view():
     arrival = _arrival()
     # the robot stands 0.15 m beside the goal view, turned 0.3 rad left of its heading: within the tolerance

@@ -16,7 +16,7 @@ from egonav.sim.vpr_dataset import VprSampling, room_of, sample_views
 
 torch = pytest.importorskip("torch")
 
-from egonav.vpr.training import VprTrainConfig, multi_similarity_loss, pair_masks  # noqa: E402
+from egonav.vpr.training import VprTrainConfig, draw_places, multi_similarity_loss, pair_masks  # noqa: E402
 
 
 class _AllFree:
@@ -34,6 +34,29 @@ def test_views_stay_within_the_sampling_ranges_and_image_0_is_the_tour_pose():
             assert (r["x"], r["y"], r["yaw"], r["lighting_mix"]) == (centre[0], centre[1], 0.0, 0.0)
         assert abs(r["y"] - centre[1]) <= 0.5 and abs(r["x"] - centre[0]) <= 0.15 + 1e-9
         assert abs(math.degrees(r["yaw"])) <= 30.0 and abs(r["lateral_m"] - r["y"]) < 1e-9
+
+
+def test_places_follow_the_spacing():
+    tour = np.column_stack([np.arange(0, 5, 0.25), np.zeros(20), np.zeros(20)])
+    rows = sample_views(tour, _AllFree(), np.random.default_rng(0), VprSampling(place_spacing_m=0.5))
+    centres = sorted({r["place"]: r["x"] for r in rows if r["image"] == 0}.items())
+    assert [x for _, x in centres] == [0.5 * k for k in range(10)]
+
+
+def test_places_are_drawn_as_runs_of_consecutive_places_each_once():
+    places = np.arange(100, 140)
+    chosen = draw_places(places, VprTrainConfig(places_per_scene=12, run_length=4), np.random.default_rng(3))
+    assert len(chosen) == len(set(chosen.tolist())) <= 12
+    starts = [p for p in chosen if p - 1 not in chosen]
+    assert all(p + k in chosen for p in starts for k in range(1, 4) if p + k < 140)
+    assert draw_places(np.arange(3), VprTrainConfig(places_per_scene=8, run_length=4),
+                       np.random.default_rng(0)).tolist() == [0, 1, 2]  # a scene shorter than a run: all of it
+
+
+def test_single_places_are_drawn_as_a_plain_sample_without_replacement():
+    places = np.arange(100, 160)
+    expected = np.random.default_rng(5).choice(places, size=8, replace=False)
+    assert draw_places(places, VprTrainConfig(), np.random.default_rng(5)).tolist() == expected.tolist()
 
 
 def test_a_view_that_would_not_fit_is_moved_back_to_the_tour():

@@ -18,15 +18,17 @@ __all__ = ["dataset_export_vpr", "evaluate_vpr_cmd", "export_vpr_sim", "train_vp
 @path_option("--out", "out_dir", required=True, file_okay=False)
 @click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True, help="Varies the tours and views.")
 @click.option("--held-out", is_flag=True, help="Use the held-out scenes (seeds 5000 on) instead of the training scenes (1000 on).")
-def dataset_export_vpr(scenes: int, out_dir: Path, seed: int, held_out: bool) -> None:
+@click.option("--spacing", type=click.FloatRange(min=0.05), default=1.0, show_default=True,
+              help="Distance between places along each mapping tour (m).")
+def dataset_export_vpr(scenes: int, out_dir: Path, seed: int, held_out: bool, spacing: float) -> None:
     """Render views around the scenes' mapping tours for place-recognition training (resumable)."""
     from tqdm import tqdm
 
-    from egonav.sim.vpr_dataset import export_vpr_dataset
+    from egonav.sim.vpr_dataset import VprSampling, export_vpr_dataset
 
     require_writable(out_dir)
     bar = tqdm(total=scenes, unit="scene")
-    folders = export_vpr_dataset(out_dir, scenes, seed=seed, held_out=held_out,
+    folders = export_vpr_dataset(out_dir, scenes, seed=seed, held_out=held_out, sampling=VprSampling(place_spacing_m=spacing),
                                  progress=lambda name: (bar.update(1), bar.set_postfix_str(name)))
     bar.close()
     click.echo(f"{len(folders)} scenes in {out_dir} (see {out_dir / 'dataset.yaml'})")
@@ -39,15 +41,21 @@ def dataset_export_vpr(scenes: int, out_dir: Path, seed: int, held_out: bool) ->
 @click.option("--epochs", type=click.IntRange(min=1), default=10, show_default=True)
 @click.option("--batch", type=click.IntRange(min=1), default=8, show_default=True,
               help="Places per scene in a batch (4 scenes per batch, all images of each place).")
+@click.option("--run", "run_length", type=click.IntRange(min=1), default=1, show_default=True,
+              help="The places of a scene are drawn as runs of this many consecutive places along its tour.")
+@click.option("--negative-radius", type=click.FloatRange(min=0.0, min_open=True), default=2.0, show_default=True,
+              help="Two images of a scene farther apart than this are a negative pair (m).")
 @click.option("--device", default="cpu", show_default=True, help="cpu, cuda, cuda:0, …")
 @click.option("--lr", type=click.FloatRange(min=0.0, min_open=True), default=1e-3, show_default=True, help="AdamW peak rate.")
-def train_vpr_command(data_dir: Path, out_file: Path, epochs: int, batch: int, device: str, lr: float) -> None:
+def train_vpr_command(data_dir: Path, out_file: Path, epochs: int, batch: int, run_length: int,
+                      negative_radius: float, device: str, lr: float) -> None:
     """Train vpr-sim (small CNN + MixVPR aggregator) with the multi-similarity loss and MixVPR's mining."""
     from egonav.vpr.training import VprTrainConfig, train_vpr
 
     require_writable(out_file)
-    train_vpr(data_dir, out_file, VprTrainConfig(epochs=epochs, places_per_scene=batch, device=device, lr=lr),
-              log=click.echo)
+    config = VprTrainConfig(epochs=epochs, places_per_scene=batch, run_length=run_length,
+                            negative_radius_m=negative_radius, device=device, lr=lr)
+    train_vpr(data_dir, out_file, config, log=click.echo)
 
 
 @evaluate_group.command("vpr")

@@ -168,8 +168,9 @@ class ArrivalStep:
     position, registered now or before and carried by odometry, lies farther: drive to ``goal_xy``, that
     position in the base frame, m), "search" (never registered, or at the carried position without a
     registration now: turn in place at ``omega_radps``, first toward the heading the goal view was taken with
-    where that is known, once per kept goal, then looking for the goal view; also at the carried position with
-    an unconfirmed registration now, turned from that heading: the turn toward it takes the confirming view),
+    where that is known, once per kept goal, then looking for the goal view, turning on the way the facing
+    turn went; also at the carried position with an unconfirmed registration now, turned from that heading:
+    the turn toward it takes the confirming view),
     "lost" (the searches, together ``arrival_search_turn_deg``, found nothing, or the arrival took too long:
     the match that put the robot at the goal is wrong). ``registration``: this cycle's, when accepted.
     """
@@ -207,6 +208,7 @@ class GoalArrival:
         self._agreeing = 0  # accepted registrations in consecutive cycles, each agreeing with the one before
         self._goal_overlap = 0.0  # the overlap of the registrations that put the kept goal there (the best)
         self._faced = False  # stood at the kept goal facing the goal view's heading, and saw nothing that registers
+        self._search_sign = 1.0  # the search turns on the way the last facing turn went (+1: counter-clockwise)
         self._goal_scans.clear()
         self.goal_view: int | None = None
 
@@ -265,6 +267,7 @@ class GoalArrival:
             if there and not self._faced and abs(off_heading) > FACING_TOLERANCE_RAD:
                 # where the goal view was taken: face the way it looked (once; then the search turns on from there)
                 omega = float(np.clip(off_heading / self.dt, -self.turn_rate, self.turn_rate))
+                self._search_sign = math.copysign(1.0, omega)
                 return ArrivalStep("search", reg, goal_xy, omega)
             if reg is not None or not there:
                 return ArrivalStep("home", reg, goal_xy)
@@ -272,4 +275,4 @@ class GoalArrival:
         if self._searched_rad >= math.radians(c.arrival_search_turn_deg):
             return ArrivalStep("lost")
         self._searched_rad += self.turn_rate * self.dt
-        return ArrivalStep("search", omega_radps=self.turn_rate)
+        return ArrivalStep("search", omega_radps=self._search_sign * self.turn_rate)

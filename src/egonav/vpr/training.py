@@ -7,7 +7,9 @@ scene, lie within ``positive_radius_m`` (0.5 m) of each other and face within ``
 two views a step either side of a doorway are neither); all other pairs are left out of the loss.
 
 A batch holds ``places_per_scene`` places (all their images) of each of ``scenes_per_batch`` scenes, so
-most negatives are the hard ones of the same building. Mining and loss are MixVPR's (its training
+most negatives are the hard ones of the same building; with ``run_length`` > 1 a scene's places come as
+runs of that many consecutive places along its tour, so that pairs a spacing or two apart (the ones that
+decide where along a corridor an image was taken) are in the batch too. Mining and loss are MixVPR's (its training
 uses pytorch-metric-learning's ``MultiSimilarityMiner(epsilon=0.1)`` and
 ``MultiSimilarityLoss(alpha=1, beta=50, base=0)``), written here on cosine similarities S:
 
@@ -41,7 +43,7 @@ from PIL import Image
 from egonav.files import atomic_path
 from egonav.vpr.vpr_sim import INPUT_SIZE, build_vpr_sim_net, preprocess_tensor
 
-__all__ = ["PlaceViews", "VprTrainConfig", "load_views", "multi_similarity_loss", "pair_masks", "train_vpr"]
+__all__ = ["PlaceViews", "VprTrainConfig", "draw_places", "load_views", "multi_similarity_loss", "pair_masks", "train_vpr"]
 
 
 @dataclass(frozen=True)
@@ -52,6 +54,7 @@ class VprTrainConfig:
     epochs: int = 10
     scenes_per_batch: int = 4
     places_per_scene: int = 8
+    run_length: int = 1
     lr: float = 1e-3
     weight_decay: float = 1e-4
     warmup_steps: int = 100
@@ -165,10 +168,20 @@ def _batches(views: PlaceViews, config: VprTrainConfig, epoch: int) -> list[np.n
     for _ in range(_steps_per_epoch(views, config)):
         scenes = rng.choice(len(places_of), size=min(config.scenes_per_batch, len(places_of)), replace=False,
                             p=weights / weights.sum())
-        chosen = [rng.choice(places_of[s], size=min(config.places_per_scene, len(places_of[s])), replace=False)
-                  for s in scenes]
+        chosen = [draw_places(places_of[s], config, rng) for s in scenes]
         batches.append(np.concatenate([images_of[int(p)] for p in np.concatenate(chosen)]))
     return batches
+
+
+def draw_places(places: np.ndarray, config: VprTrainConfig, rng: np.random.Generator) -> np.ndarray:
+    """About ``places_per_scene`` of a scene's ``places`` (ids in tour order) as runs of ``run_length``
+    consecutive ones (a run brings the pairs a place spacing or two apart into the batch); each once."""
+    run = min(config.run_length, len(places))
+    starts = len(places) - run + 1
+    first = rng.choice(starts, size=min(max(1, config.places_per_scene // run), starts), replace=False)
+    index = (first[:, None] + np.arange(run)).ravel()
+    _, where = np.unique(index, return_index=True)
+    return places[index[np.sort(where)]]
 
 
 def _jitter(x: torch.Tensor, generator: torch.Generator) -> torch.Tensor:
