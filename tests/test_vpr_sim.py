@@ -177,6 +177,15 @@ def test_training_resumes_and_the_export_runs_identically_in_both_runtimes(tiny_
     assert np.abs(a - b).max() < 1e-4 and np.allclose(np.linalg.norm(a, axis=1), 1.0, atol=1e-5)
 
 
+def test_the_training_command_passes_its_sampling_and_pair_options_on(tiny_dataset, tmp_path):
+    checkpoint = tmp_path / "vpr.pt"
+    result = CliRunner().invoke(main, ["train", "vpr", "--data", str(tiny_dataset), "--out", str(checkpoint), "--epochs", "1",
+                                       "--batch", "3", "--run", "2", "--negative-radius", "1.5"])
+    assert result.exit_code == 0, result.output
+    config = torch.load(checkpoint, weights_only=True)["config"]
+    assert (config["places_per_scene"], config["run_length"], config["negative_radius_m"]) == (3, 2, 1.5)
+
+
 def test_a_file_that_is_not_vpr_sim_weights_is_refused_by_name(tmp_path):
     from safetensors.torch import save_file
 
