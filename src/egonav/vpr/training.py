@@ -9,8 +9,8 @@ two views a step either side of a doorway are neither); all other pairs are left
 A batch holds ``places_per_scene`` places (all their images) of each of ``scenes_per_batch`` scenes, so
 most negatives are the hard ones of the same building; with ``run_length`` > 1 a scene's places come as
 runs of that many consecutive places along its tour, so that pairs a spacing or two apart (the ones that
-decide where along a corridor an image was taken) are in the batch too. Mining and loss are MixVPR's (its training
-uses pytorch-metric-learning's ``MultiSimilarityMiner(epsilon=0.1)`` and
+decide where along a corridor an image was taken) are in the batch too. Mining and loss are MixVPR's (its
+training uses pytorch-metric-learning's ``MultiSimilarityMiner(epsilon=0.1)`` and
 ``MultiSimilarityLoss(alpha=1, beta=50, base=0)``), written here on cosine similarities S:
 
 * mining, per anchor a: keep a negative n when S_an + ε > min over positives S_ap, a positive p when
@@ -48,8 +48,9 @@ __all__ = ["PlaceViews", "VprTrainConfig", "draw_places", "load_views", "multi_s
 
 @dataclass(frozen=True)
 class VprTrainConfig:
-    """Training settings: batch shape (scenes × places, all images of each place), AdamW, the pair rules
-    (metres, degrees) and the loss and miner constants (see the module doc)."""
+    """Training settings: batch shape (scenes × places, all images of each place; a scene's places drawn as
+    runs of ``run_length``), AdamW, the pair rules (metres, degrees) and the loss and miner constants (see
+    the module doc)."""
 
     epochs: int = 10
     scenes_per_batch: int = 4
